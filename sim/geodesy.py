@@ -32,20 +32,23 @@ def geodetic_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[floa
 
 
 def ecef_to_geodetic(x_m: float, y_m: float, z_m: float) -> tuple[float, float, float]:
-    """Inverse of (3.22) by fixed-point iteration on latitude, to 1e-13 rad."""
+    """Inverse of (3.22) by fixed-point iteration on latitude, to 1e-14 rad."""
     lon = math.atan2(y_m, x_m)
     p = math.hypot(x_m, y_m)
     lat = math.atan2(z_m, p * (1.0 - E2))
-    alt = 0.0
     for _ in range(20):
         sin_lat = math.sin(lat)
         n_m = A_M / math.sqrt(1.0 - E2 * sin_lat * sin_lat)
-        alt = p / math.cos(lat) - n_m if abs(lat) < 1.5 else z_m / sin_lat - n_m * (1.0 - E2)
-        new_lat = math.atan2(z_m, p * (1.0 - E2 * n_m / (n_m + alt)))
-        if abs(new_lat - lat) < 1e-13:
-            lat = new_lat
-            break
+        # tan(lat) = (z + e^2 N sin(lat)) / p, iterated
+        new_lat = math.atan2(z_m + E2 * n_m * sin_lat, p)
+        done = abs(new_lat - lat) < 1e-14
         lat = new_lat
+        if done:
+            break
+    sin_lat = math.sin(lat)
+    n_m = A_M / math.sqrt(1.0 - E2 * sin_lat * sin_lat)
+    # stable at every latitude (no division by cos or sin of the latitude)
+    alt = p * math.cos(lat) + (z_m + E2 * n_m * sin_lat) * sin_lat - n_m
     return math.degrees(lat), math.degrees(lon), alt
 
 

@@ -36,6 +36,7 @@ class ImuProfile:
     sonar_min_m: float = 0.02  # HC-SR04 range limits
     sonar_max_m: float = 4.0
     sonar_max_tilt_deg: float = 15.0  # half the HC-SR04's 30 degree measuring cone
+    sonar_height_landed_m: float = 0.10  # the sonar sits this far above the ground when landed
 
 
 SEED_IMU = ImuProfile(

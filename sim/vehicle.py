@@ -17,6 +17,7 @@ from sim import dynamics
 from sim.dynamics import I_POS, I_QUAT, I_RATE, I_ROTOR, I_VEL, Forces
 from sim.environment import MagneticField, Wind, WindConfig, isa_pressure_hpa, isa_temperature_c
 from sim.geodesy import NedOrigin
+from sim.gps import GpsFix, GpsReceiver
 from sim.params import G_MPS2, VehicleParams
 from sim.sensors import GPS_PROFILES, IMU_PROFILES, GpsProfile, ImuProfile, NoiseBank
 
@@ -66,6 +67,7 @@ class VehicleConfig:
     physics_hz: float = 500.0  # rounded up to a whole number of sub-steps per IMU sample
     home: tuple[float, float, float] = HOME_UCC  # lat_deg, lon_deg, ground alt_msl_m
     initial_yaw_deg: float = 0.0
+    initial_altitude_m: float = 0.0  # > 0: start in the air with the rotors at hover speed
     wind: WindConfig | None = None
     mag_field: MagneticField = field(default_factory=MagneticField)
     faults: Faults = field(default_factory=Faults)
@@ -81,21 +83,6 @@ class VehicleConfig:
             raise ValueError(f"imu_hz {self.imu_hz} outside 10..2000")
         if self.physics_hz < 400.0:
             raise ValueError(f"physics_hz {self.physics_hz} below 400")
-
-
-@dataclass(frozen=True, slots=True)
-class GpsFix:
-    time_us: int
-    fix_type: int  # 3 = 3D fix, 1 = no fix
-    lat_deg: float
-    lon_deg: float
-    alt_msl_m: float
-    vel_ned_mps: tuple[float, float, float]
-    speed_mps: float
-    course_deg: float
-    eph_m: float
-    epv_m: float
-    satellites: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,23 +130,31 @@ class Vehicle:
         seeds = np.random.SeedSequence(config.seed).spawn(7)
         gens = [np.random.default_rng(s) for s in seeds]
         self._n_accel, self._n_gyro, self._n_mag, self._n_baro = (NoiseBank(g) for g in gens[:4])
-        self._n_sonar, self._n_gps = NoiseBank(gens[4]), NoiseBank(gens[5])
+        self._n_sonar = NoiseBank(gens[4])
+        self._gps_rng = gens[5]
         self._wind = Wind(config.wind or WindConfig(), gens[6], self.dt_imu_s)
         self._mag_ned = config.mag_field.ned_gauss
         self.reset()
 
     # -- state -------------------------------------------------------------------
     def reset(self) -> None:
-        self.state = dynamics.initial_state(math.radians(self.config.initial_yaw_deg))
+        cfg = self.config
+        self.state = dynamics.initial_state(math.radians(cfg.initial_yaw_deg))
         self.step_count = 0
-        self.on_ground = True
+        self.on_ground = cfg.initial_altitude_m <= 0.0
+        if not self.on_ground:
+            self.state[I_POS + 2] = -cfg.initial_altitude_m
+            w_hover = self.params.hover_pulse_ms * self.params.motor_gain_rad_s_per_ms
+            self.state[I_ROTOR : I_ROTOR + 4] = [w_hover] * 4
         self.hard_landings: list[tuple[float, float]] = []  # (time_s, vertical speed m/s)
         self.events: list[tuple[float, str]] = []
         self._wind_now = (0.0, 0.0, 0.0)
         self._accel_ned = (0.0, 0.0, 0.0)
         self._rotor_phase = [0.0, 1.3, 2.6, 3.9]
         self._gyro_bias = list(self.imu.gyro_bias_rad_s) if self.config.noise else [0.0] * 3
-        self._gps_corr = [0.0, 0.0, 0.0]
+        self.gps_receiver = GpsReceiver(
+            self.gps_profile, NoiseBank(self._gps_rng), self.origin, noise_on=self.config.noise
+        )
         self._next_gps_s = 0.0
         self._next_sonar_s = 0.0
         self._frozen: SensorSample | None = None
@@ -320,7 +315,7 @@ class Vehicle:
         imu = self.imu
         roll, pitch, _ = dynamics.quat_to_euler(*self.state[I_QUAT : I_QUAT + 4])
         cos_tilt = math.cos(roll) * math.cos(pitch)
-        height = -self.state[I_POS + 2]
+        height = -self.state[I_POS + 2] + imu.sonar_height_landed_m
         if cos_tilt < math.cos(math.radians(imu.sonar_max_tilt_deg)):
             return None, True
         # The beam runs along body z: slant range = height / (cos(roll) cos(pitch)).
@@ -332,46 +327,17 @@ class Vehicle:
         return rng_m, True
 
     def _gps(self, t: float, time_us: int) -> GpsFix | None:
-        g = self.gps_profile
         if t + 1e-9 < self._next_gps_s:
             return None
-        dt = 1.0 / g.rate_hz
-        self._next_gps_s += dt
-        s = self.state
-        n = self._n_gps.take(9)
-        pos = list(s[I_POS : I_POS + 3])
-        vel = list(s[I_VEL : I_VEL + 3])
-        if self.config.noise:
-            a = math.exp(-dt / g.pos_corr_tau_s)
-            for k in range(3):
-                self._gps_corr[k] = (
-                    a * self._gps_corr[k] + g.pos_corr_m[k] * math.sqrt(1 - a * a) * n[6 + k]
-                )
-                pos[k] += self._gps_corr[k] + g.pos_white_m[k] * n[k]
-                vel[k] += g.vel_noise_mps[k] * n[3 + k]
+        self._next_gps_s += 1.0 / self.gps_profile.rate_hz
         faults = self.config.faults
-        if any(w.active(t) for w in faults.gps_glitch):
-            pos = [p + j for p, j in zip(pos, faults.gps_glitch_ned_m, strict=True)]
-        lat, lon, alt = self.origin.ned_to_geodetic(*pos)
-        speed = math.hypot(vel[0], vel[1])
-        # (3.24) with the signs of NOTES.md: course = atan2(v_E, v_N)
-        course = math.degrees(math.atan2(vel[1], vel[0])) % 360.0
-        eph = math.hypot(
-            math.hypot(g.pos_white_m[0], g.pos_corr_m[0]),
-            math.hypot(g.pos_white_m[1], g.pos_corr_m[1]),
-        )
-        epv = math.hypot(g.pos_white_m[2], g.pos_corr_m[2])
-        lost = any(w.active(t) for w in faults.gps_loss)
-        return GpsFix(
-            time_us=time_us,
-            fix_type=1 if lost else 3,
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_msl_m=alt,
-            vel_ned_mps=tuple(vel),
-            speed_mps=speed,
-            course_deg=course,
-            eph_m=eph,
-            epv_m=epv,
-            satellites=3 if lost else g.satellites,
+        s = self.state
+        return self.gps_receiver.measure(
+            time_us,
+            s[I_POS : I_POS + 3],
+            s[I_VEL : I_VEL + 3],
+            lost=any(w.active(t) for w in faults.gps_loss),
+            offset_ned_m=faults.gps_glitch_ned_m
+            if any(w.active(t) for w in faults.gps_glitch)
+            else None,
         )

@@ -1,0 +1,127 @@
+"""The simulator process over real UDP on 127.0.0.1: lockstep, determinism, bad input."""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+
+import pytest
+from conftest import python_module
+
+from sim.hil_client import HilClient
+
+HOVER = (1.7 - 0.9) / 1.1  # hover pulse as a control fraction
+
+
+def start_sim(spawn, *args: str):
+    proc = spawn(python_module("sim.cli", "--link", "udpin:127.0.0.1:0", *args))
+    port = int(proc.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)").group(1))
+    client = HilClient(("127.0.0.1", port))
+    client.hello()
+    return proc, client
+
+
+def test_lockstep_n_actuator_messages_give_exactly_n_steps(spawn):
+    proc, client = start_sim(spawn, "--seed", "1")
+    sensors = client.lockstep(500, [HOVER] * 4)
+    times = [m.time_usec for m in sensors]
+    assert times == [k * 4000 for k in range(500)]  # 250 Hz, no step skipped or repeated
+    # the simulator now waits for the answer to step 500 and does not move on
+    msgs = client.receive(1.0)
+    assert [m.time_usec for m in msgs if m.get_type() == "HIL_SENSOR"] == [500 * 4000]
+    assert client.receive(0.1) == []
+    client.close()
+    proc.stop()
+    assert "after 500 steps" in proc.output
+
+
+def test_same_seed_gives_identical_sensor_bytes(spawn):
+    runs = []
+    for _ in range(2):
+        proc, client = start_sim(spawn, "--seed", "42", "--gps-profile", "modern")
+        client.lockstep(300, [HOVER + 0.01] * 4, keep=True)
+        runs.append(client.sensor_bytes[:300])
+        client.close()
+        proc.stop()
+    assert runs[0] == runs[1]
+    proc, client = start_sim(spawn, "--seed", "43", "--gps-profile", "modern")
+    client.lockstep(300, [HOVER + 0.01] * 4, keep=True)
+    assert client.sensor_bytes[:300] != runs[0]
+
+
+def test_sim_sends_gps_sonar_and_truth_at_their_rates(spawn):
+    proc, client = start_sim(spawn, "--gps-profile", "modern")
+    counts: dict[str, int] = {}
+    n = 0
+    while n < 250:  # one simulated second
+        msgs = client.receive()
+        for m in msgs:
+            counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+            if m.get_type() == "HIL_SENSOR":
+                n += 1
+                client.actuators(m.time_usec, [0.0] * 4, armed=False)
+            if m.get_type() == "HIL_SENSOR" and n == 1:
+                assert m.zacc == pytest.approx(-9.81, abs=1.0)  # at rest, FRD
+            if m.get_type() == "DISTANCE_SENSOR":
+                assert m.orientation == 25 and abs(m.current_distance - 10) <= 4  # landed
+    assert counts["HIL_GPS"] == 10 and counts["DISTANCE_SENSOR"] == 20
+    assert counts["HIL_STATE_QUATERNION"] == 50 and counts["HEARTBEAT"] == 1
+
+
+def test_malformed_and_out_of_range_input_is_counted_and_ignored(spawn):
+    proc, client = start_sim(spawn)
+    sensors = client.lockstep(10, [HOVER] * 4)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    addr = client.sim_addr
+    sock.sendto(b"\xfd\x09garbage-bytes-that-are-not-mavlink" * 3, addr)
+    client.actuators(sensors[-1].time_usec + 4000, [float("nan")] * 4)
+    client.actuators(sensors[-1].time_usec + 4000, [3.0] * 4)
+    client.sock.sendto(client.mav.ping_encode(0, 0, 0, 0).pack(client.mav), addr)
+    more = client.lockstep(10, [HOVER] * 4)  # still stepping
+    assert more[-1].time_usec > sensors[-1].time_usec
+    client.close()
+    sock.close()
+    assert proc.stop() == 0
+    out = proc.output
+    assert "actuator value out of range" in out and "unexpected message PING" in out
+    assert out.count("ignoring actuator value out of range") == 1  # logged once per kind
+
+
+def test_silent_flight_stack_makes_the_sim_hold_the_last_command_and_say_so(spawn):
+    proc, client = start_sim(spawn)
+    client.lockstep(20, [HOVER] * 4)
+    proc.wait_for(r"no actuator answer .* holding the last command", timeout_s=10)
+    # answering again resumes lockstep
+    msgs = client.receive(2.0)
+    for m in msgs:
+        if m.get_type() == "HIL_SENSOR":
+            client.actuators(m.time_usec, [HOVER] * 4)
+    proc.wait_for(r"answering again", timeout_s=10)
+
+
+def test_real_time_clock_runs_at_the_speed_factor(spawn):
+    proc, client = start_sim(spawn, "--speed", "2")
+    first = last = None
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 1.0:
+        for m in client.receive(0.5):
+            if m.get_type() == "HIL_SENSOR":
+                first = first or m.time_usec
+                last = m.time_usec
+    wall = time.monotonic() - t0
+    sim_s = (last - first) / 1e6
+    assert math.isclose(sim_s / wall, 2.0, rel_tol=0.25)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [["--home", "91,0,0"], ["--imu-hz", "-3"], ["--wind", "fast"], ["--gps-loss", "5:2"],
+     ["--link", "tcp:1.2.3.4:5"], ["--speed", "0"]],
+)  # fmt: skip
+def test_bad_command_line_values_give_a_one_line_error_and_exit_2(spawn, bad):
+    proc = spawn(python_module("sim.cli", *bad))
+    assert proc.popen.wait(20) == 2
+    time.sleep(0.1)
+    lines = [ln for ln in proc.lines if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("quad-sim: error:")
