@@ -1,0 +1,1 @@
+"""Ground station: mission files (`gcs.missions`) and the `quad-gcs` command line."""
