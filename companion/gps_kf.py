@@ -1,0 +1,607 @@
+"""GPS position Kalman filter: predict at the IMU rate, correct at the GPS rate.
+
+The report designs this filter (23.3, 23.4, chapter 9) but never built it: per horizontal
+axis the state is [position, velocity] in NED, the model x'' = -(beta/m) x' + U/m, the
+measurement noise R from the receiver's position and velocity variances (23.1, 23.2), and
+"more predict stages ... corrected every n cycles by a correction from the GPS module"
+(chapter 9). This module builds it, with what a flight needs besides:
+
+State (11), NED about a fixed origin (home):
+    0-2   position north, east, down (m)
+    3-5   velocity north, east, down (m/s)
+    6-8   acceleration bias in NED (m/s^2): the error of the predicted acceleration. In
+          the inertial mechanisation it absorbs the accelerometer bias and the slowly
+          varying tilt error of the attitude estimate (1 degree of tilt = 0.17 m/s^2);
+          in the thrust model it absorbs thrust, drag and wind mismatch.
+    9     barometer bias (m): baro_alt = alt_msl + bias (weather, offset)
+    10    ground level (m, down coordinate of the flat ground under the vehicle), which
+          turns the sonar's height above ground into a position measurement
+
+Prediction (``predict``, continuous model discretised with scipy: expm, Van Loan for Q):
+    p' = v,  v' = u - b - (c/m) v,  b' = w_b,  baro bias' = w_baro,  ground' = w_g
+with u, the acceleration in NED, from one of two mechanisations (params.prediction):
+    "inertial": u = R(q) f_body + g e_down, the accelerometer's specific force rotated
+                into NED by the attitude estimate, c = 0;
+    "thrust":   u = R(q) (0, 0, -T/m) + g e_down with T the total rotor thrust, and the
+                translational damping c = beta of (23.3), (23.4): (3.9)-(3.11) in NED.
+                The report writes (3.9)-(3.11) with z up and the thrust along +z; in NED
+                with FRD the thrust acts along -z_body, hence the signs here.
+bench/gps_kf.py compares the two; "inertial" is the default because it wins there.
+
+Corrections:
+    ``update_gps``    horizontal position (lat/lon -> NED by companion.geodesy), horizontal
+                      velocity from speed and course over ground ((3.26) with the signs of
+                      NOTES.md), vertical position and, if given, vertical velocity;
+                      R from the receiver profile ((23.1), (23.2) for the seed receiver),
+                      scaled up when the fix reports a worse eph/epv than the profile.
+    ``update_baro``   altitude through the barometer bias.
+    ``update_sonar``  height above ground below the sonar's ceiling (tilt-corrected), with
+                      a noise that grows toward the ceiling so that the hand-over to
+                      barometer and GPS is smooth; the barometer bias and ground level
+                      are learned while the sonar sees the ground, so nothing jumps when
+                      it stops.
+
+Every correction is gated by the chi-square test of its innovation (probability
+``gate_probability``): a GPS glitch is rejected. If a measurement is rejected without
+a break for ``reset_after_s``, the filter concludes that it is the filter that is
+wrong and resets those states to the measurement (clean recovery). Without GPS the
+filter dead-reckons and its covariance grows; ``position_valid`` turns false when the
+1-sigma horizontal error sqrt(P_nn + P_ee) passes ``position_valid_limit_m``.
+
+The origin is set once, from the mean of the first ``origin_fixes`` good fixes (or by
+``set_origin``), and never moves.
+
+Bad input never reaches the state: NaN, infinite or malformed numbers, time going
+backwards, measurements too far from the filter's time are rejected with a ``Status``
+and counted in ``counts``; no method raises on bad data (constructors do on bad
+parameters). Interface in the style of FilterPy: ``predict``, ``update_gps``,
+``update_sonar``, ``update_baro``, and ``state`` for a typed snapshot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.signal import cont2discrete
+from scipy.stats import chi2
+
+from companion import geodesy
+from companion.gps_kf_params import (
+    I_BARO,
+    I_BIAS,
+    I_GROUND,
+    I_POS,
+    I_VEL,
+    MODERN_RECEIVER,
+    N_STATES,
+    RECEIVERS,
+    SEED_RECEIVER,
+    GpsKfParams,
+    GpsKfState,
+    GpsReceiverProfile,
+    GpsUpdate,
+    Status,
+)
+
+__all__ = [
+    "GpsKalmanFilter",
+    "GpsKfParams",
+    "GpsKfState",
+    "GpsReceiverProfile",
+    "GpsUpdate",
+    "MODERN_RECEIVER",
+    "N_STATES",
+    "RECEIVERS",
+    "SEED_RECEIVER",
+    "Status",
+]
+
+
+@dataclass
+class _Discrete:
+    phi: np.ndarray  # state transition over dt
+    gamma: np.ndarray  # zero-order-hold input matrix over dt
+    q: np.ndarray  # process noise covariance over dt
+
+
+class GpsKalmanFilter:
+    """The GPS/INS position filter. See the module docstring."""
+
+    def __init__(self, *, params: GpsKfParams | None = None) -> None:
+        if params is not None and not isinstance(params, GpsKfParams):
+            raise ValueError(f"params must be GpsKfParams, got {type(params).__name__}")
+        self.params = p = params or GpsKfParams()
+        self._gate = {dof: float(chi2.ppf(p.gate_probability, dof)) for dof in (1, 2)}
+        drag = p.model.linear_drag_nspm if p.prediction == "thrust" else (0.0, 0.0, 0.0)
+        self._drag_per_s = tuple(c / p.model.mass_kg for c in drag)  # beta / m (23.3)
+        self._cos_max_tilt = math.cos(math.radians(p.sonar_max_tilt_deg))
+        self._discrete: dict[int, _Discrete] = {}
+        self.reset()
+
+    # ------------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget everything, the origin included."""
+        self.x = np.zeros(N_STATES)
+        self.P = np.eye(N_STATES)
+        self.origin: tuple[float, float, float] | None = None
+        self.time_us: int | None = None
+        self.counts: Counter[str] = Counter()  # "sensor:status" -> calls
+        self._started = False  # the state has been started from a fix
+        self._origin_fixes: list[tuple[float, float, float]] = []
+        self._last_time: dict[str, int] = {}
+        self._rejected_since: dict[str, int] = {}
+        self._last_sensor = ""
+        self._last_innovation = np.zeros(0)
+        self._last_innovation_cov = np.zeros((0, 0))
+
+    @property
+    def initialised(self) -> bool:
+        """True once the origin is set and the state has started from a fix."""
+        return self._started
+
+    @property
+    def pos_ned_m(self) -> np.ndarray:
+        return self.x[I_POS : I_POS + 3].copy()
+
+    @property
+    def vel_ned_mps(self) -> np.ndarray:
+        return self.x[I_VEL : I_VEL + 3].copy()
+
+    @property
+    def horizontal_sigma_m(self) -> float:
+        """1-sigma horizontal position error the filter claims: sqrt(P_nn + P_ee)."""
+        return math.sqrt(self.P[0, 0] + self.P[1, 1])
+
+    @property
+    def position_valid(self) -> bool:
+        return self._started and self.horizontal_sigma_m <= self.params.position_valid_limit_m
+
+    @property
+    def state(self) -> GpsKfState:
+        return GpsKfState(
+            time_us=self.time_us,
+            pos_ned_m=self.pos_ned_m,
+            vel_ned_mps=self.vel_ned_mps,
+            accel_bias_ned_mps2=self.x[I_BIAS : I_BIAS + 3].copy(),
+            baro_bias_m=float(self.x[I_BARO]),
+            height_above_ground_m=float(self.x[I_GROUND] - self.x[2]),
+            covariance=self.P.copy(),
+            horizontal_sigma_m=self.horizontal_sigma_m,
+            position_valid=self.position_valid,
+            origin=self.origin,
+            last_sensor=self._last_sensor,
+            last_innovation=self._last_innovation.copy(),
+            last_innovation_cov=self._last_innovation_cov.copy(),
+        )
+
+    def position_geodetic(self) -> tuple[float, float, float]:
+        """The estimate as (lat_deg, lon_deg, alt_msl_m); ValueError before the start."""
+        if not self._started:
+            raise ValueError("position_geodetic: the filter has not started (no origin yet)")
+        north, east, down = self.x[:3]
+        return geodesy.ned2geodetic(north, east, down, *self.origin)
+
+    def set_origin(self, lat_deg: float, lon_deg: float, alt_msl_m: float) -> None:
+        """Fix the origin explicitly (e.g. a stored home) before the first fix arrives.
+
+        The state then starts from the first good fix. Raises ValueError if the origin
+        is already set (it never moves) or the point is not a valid position.
+        """
+        if self.origin is not None:
+            raise ValueError(f"the origin is already set to {self.origin}; it never moves")
+        geodesy.geodetic2ecef(lat_deg, lon_deg, alt_msl_m)  # validates, raises ValueError
+        self.origin = (float(lat_deg), float(lon_deg), float(alt_msl_m))
+        self._origin_fixes = []
+
+    # ------------------------------------------------------------------- prediction
+    def _model(self, dt_us: int) -> _Discrete:
+        """Phi, Gamma (zero-order hold on u) and Q_d for a step of dt_us, cached."""
+        cached = self._discrete.get(dt_us)
+        if cached is not None:
+            return cached
+        p = self.params
+        dt = dt_us * 1e-6
+        a = np.zeros((N_STATES, N_STATES))
+        a[I_POS : I_POS + 3, I_VEL : I_VEL + 3] = np.eye(3)  # p' = v
+        a[I_VEL : I_VEL + 3, I_VEL : I_VEL + 3] = -np.diag(self._drag_per_s)  # -(beta/m) v (23.3)
+        a[I_VEL : I_VEL + 3, I_BIAS : I_BIAS + 3] = -np.eye(3)  # v' = u - b
+        b = np.zeros((N_STATES, 3))
+        b[I_VEL : I_VEL + 3, :] = np.eye(3)  # U/m of (23.3), (23.4): here an acceleration
+        q_c = np.diag(
+            [0.0] * 3
+            + [p.accel_psd_m2_s3] * 3
+            + [p.accel_bias_psd_m2_s5] * 3
+            + [p.baro_bias_psd_m2_s, p.ground_psd_m2_s]
+        )
+        phi, gamma, *_ = cont2discrete(
+            (a, b, np.eye(N_STATES), np.zeros((N_STATES, 3))), dt, method="zoh"
+        )
+        # Van Loan (1978): expm([[-A, Qc], [0, A^T]] dt) = [[., Phi^-1 Q_d], [0, Phi^T]]
+        van_loan = np.zeros((2 * N_STATES, 2 * N_STATES))
+        van_loan[:N_STATES, :N_STATES] = -a
+        van_loan[:N_STATES, N_STATES:] = q_c
+        van_loan[N_STATES:, N_STATES:] = a.T
+        q_d = phi @ expm(van_loan * dt)[:N_STATES, N_STATES:]
+        model = _Discrete(phi=phi, gamma=gamma, q=0.5 * (q_d + q_d.T))
+        if len(self._discrete) >= 64:  # irregular steps: keep the cache small
+            self._discrete.clear()
+        self._discrete[dt_us] = model
+        return model
+
+    def predict(
+        self,
+        *,
+        time_us: int,
+        quat_wxyz,
+        accel_body_mps2=None,
+        thrust_n: float | None = None,
+    ) -> Status:
+        """Propagate the state to ``time_us`` (integer microseconds).
+
+        ``quat_wxyz``: the attitude estimate, body FRD -> NED. ``accel_body_mps2``: the
+        accelerometer's specific force (FRD, about (0, 0, -9.81) at rest), needed by the
+        inertial mechanisation; ``thrust_n``: the total rotor thrust, needed by the
+        thrust model. Bad input is rejected with the state untouched and the clock not
+        advanced, so that the next good sample covers the interval.
+        """
+        status = self._predict(time_us, quat_wxyz, accel_body_mps2, thrust_n)
+        self.counts[f"predict:{status.value}"] += 1
+        return status
+
+    def _predict(self, time_us, quat_wxyz, accel_body_mps2, thrust_n) -> Status:
+        if not _is_time(time_us):
+            return Status.INVALID
+        if self.time_us is None:
+            self.time_us = int(time_us)
+            return Status.STARTED
+        dt_us = int(time_us) - self.time_us
+        if dt_us <= 0:
+            return Status.OUT_OF_ORDER
+        quat = _unit_quat(quat_wxyz)
+        if quat is None:
+            return Status.INVALID
+        w, qx, qy, qz = quat
+        g = self.params.g_mps2
+        if self.params.prediction == "inertial":
+            f = _vec3(accel_body_mps2)
+            if f is None:
+                return Status.INVALID
+            fx, fy, fz = f
+            # inertial mechanisation: u = R(q) f_body + g e_down
+            u = (
+                (1 - 2 * (qy * qy + qz * qz)) * fx
+                + 2 * (qx * qy - w * qz) * fy
+                + 2 * (qx * qz + w * qy) * fz,
+                2 * (qx * qy + w * qz) * fx
+                + (1 - 2 * (qx * qx + qz * qz)) * fy
+                + 2 * (qy * qz - w * qx) * fz,
+                2 * (qx * qz - w * qy) * fx
+                + 2 * (qy * qz + w * qx) * fy
+                + (1 - 2 * (qx * qx + qy * qy)) * fz
+                + g,
+            )
+        else:
+            if not (_is_number(thrust_n) and thrust_n >= 0.0):
+                return Status.INVALID
+            # (3.9)-(3.11) in NED: the thrust T acts along -z_body, u = R(q) (0, 0, -T/m) + g
+            t_per_m = float(thrust_n) / self.params.model.mass_kg
+            u = (
+                -2 * (qx * qz + w * qy) * t_per_m,  # (3.10)
+                -2 * (qy * qz - w * qx) * t_per_m,  # (3.11)
+                -(1 - 2 * (qx * qx + qy * qy)) * t_per_m + g,  # (3.9)
+            )
+        if not self._started:
+            self.time_us = int(time_us)
+            return Status.NO_ORIGIN
+        coasting = dt_us > self.params.max_predict_dt_s * 1e6
+        if coasting:
+            # A gap in the IMU stream: constant velocity across it (u = b, so u - b = 0)
+            # with the full process noise, rather than hold one sample's acceleration.
+            u = tuple(self.x[I_BIAS : I_BIAS + 3])
+        model = self._model(dt_us)
+        self.x = model.phi @ self.x + model.gamma @ np.array(u)  # x = Phi x + Gamma u
+        self.P = model.phi @ self.P @ model.phi.T + model.q  # P = Phi P Phi^T + Q
+        self.time_us = int(time_us)
+        return Status.COASTED if coasting else Status.ACCEPTED
+
+    # ------------------------------------------------------------------ corrections
+    def _correct(
+        self,
+        sensor: str,
+        h: np.ndarray,
+        z: np.ndarray,
+        r: np.ndarray,
+        time_us: int,
+        reset_states: tuple[int, ...],
+    ) -> Status:
+        """Gated Kalman update (Joseph form) with z = H x + v, v ~ N(0, R).
+
+        On a persistent rejection (longer than reset_after_s) the filter, not the sensor,
+        is taken to be wrong: ``reset_states`` (one per row of z) are solved from the
+        measurement, the others held, and given the measurement's variance.
+        """
+        y = z - h @ self.x  # innovation
+        s = h @ self.P @ h.T + r  # innovation covariance S = H P H^T + R
+        self._last_sensor, self._last_innovation, self._last_innovation_cov = sensor, y, s
+        try:
+            d2 = float(y @ np.linalg.solve(s, y))  # Mahalanobis^2, chi-square, len(z) dof
+        except np.linalg.LinAlgError:
+            return Status.NUMERICAL
+        if not math.isfinite(d2):
+            return Status.NUMERICAL
+        if d2 > self._gate[len(z)]:
+            since = self._rejected_since.setdefault(sensor, time_us)
+            if time_us - since < self.params.reset_after_s * 1e6:
+                return Status.GATED
+            self._reset_to(h, z, r, reset_states)
+            self._rejected_since.pop(sensor, None)
+            return Status.RESET
+        self._rejected_since.pop(sensor, None)
+        k = np.linalg.solve(s, h @ self.P).T  # K = P H^T S^-1 (S, P symmetric)
+        x_new = self.x + k @ y  # x = x + K y
+        i_kh = np.eye(N_STATES) - k @ h
+        p_new = i_kh @ self.P @ i_kh.T + k @ r @ k.T  # Joseph: P = (I-KH) P (I-KH)^T + K R K^T
+        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(p_new))):
+            return Status.NUMERICAL
+        self.x = x_new
+        self.P = 0.5 * (p_new + p_new.T)
+        return Status.ACCEPTED
+
+    def _correct_direct(
+        self, sensor: str, indices: tuple[int, ...], z, variances, time_us: int
+    ) -> Status:
+        """_correct for a measurement of the states ``indices`` themselves, R diagonal."""
+        h = np.zeros((len(indices), N_STATES))
+        h[np.arange(len(indices)), indices] = 1.0
+        return self._correct(
+            sensor, h, np.asarray(z, dtype=float), np.diag(variances), time_us, indices
+        )
+
+    def _reset_to(
+        self, h: np.ndarray, z: np.ndarray, r: np.ndarray, reset_states: tuple[int, ...]
+    ) -> None:
+        """Solve row i of z = H x for state reset_states[i]; forget its correlations."""
+        for row, idx in enumerate(reset_states):
+            others = h[row] @ self.x - h[row, idx] * self.x[idx]
+            self.x[idx] = (z[row] - others) / h[row, idx]
+            self.P[idx, :] = 0.0
+            self.P[:, idx] = 0.0
+            self.P[idx, idx] = r[row, row] / h[row, idx] ** 2
+
+    def _check_time(self, sensor: str, time_us) -> Status | None:
+        """None if time_us is usable for this sensor, else the rejection."""
+        if not _is_time(time_us):
+            return Status.INVALID
+        last = self._last_time.get(sensor)
+        if last is not None and time_us <= last:
+            return Status.OUT_OF_ORDER
+        lag_us = self.params.max_measurement_lag_s * 1e6
+        if self.time_us is not None and abs(int(time_us) - self.time_us) > lag_us:
+            return Status.STALE
+        return None
+
+    def update_gps(
+        self,
+        *,
+        time_us: int,
+        fix_type: int,
+        lat_deg: float,
+        lon_deg: float,
+        alt_msl_m: float,
+        speed_mps: float,
+        course_deg: float,
+        vel_down_mps: float | None = None,
+        eph_m: float | None = None,
+        epv_m: float | None = None,
+        satellites: int | None = None,
+    ) -> GpsUpdate:
+        """Correct with one GPS fix: horizontal position (lat/lon), speed and course over
+        ground, altitude, and the vertical velocity if the receiver gives one.
+
+        Until the origin is set, good fixes (3-D, eph <= origin_max_eph_m, enough
+        satellites) are collected for it; the state starts from the last of them.
+        fix_type < 3 is rejected as NO_FIX and the filter dead-reckons.
+        """
+        result = self._update_gps(
+            time_us, fix_type, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg,
+            vel_down_mps, eph_m, epv_m, satellites,
+        )  # fmt: skip
+        self.counts[f"gps_position:{result.position.value}"] += 1
+        self.counts[f"gps_velocity:{result.velocity.value}"] += 1
+        self.counts[f"gps_altitude:{result.altitude.value}"] += 1
+        return result
+
+    def _update_gps(
+        self, time_us, fix_type, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg,
+        vel_down_mps, eph_m, epv_m, satellites,
+    ) -> GpsUpdate:  # fmt: skip
+        def every(status: Status) -> GpsUpdate:
+            return GpsUpdate(status, status, status)
+
+        rejected = self._check_time("gps", time_us)
+        if rejected is not None:
+            return every(rejected)
+        numbers = (fix_type, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg)
+        optional = (vel_down_mps, eph_m, epv_m, satellites)
+        if not all(_is_number(v) for v in numbers):
+            return every(Status.INVALID)
+        if not all(v is None or _is_number(v) for v in optional):
+            return every(Status.INVALID)
+        if abs(lat_deg) > 90.0 or speed_mps < 0.0:
+            return every(Status.INVALID)
+        self._last_time["gps"] = int(time_us)
+        if fix_type < 3:
+            return every(Status.NO_FIX)
+        p = self.params
+        if not self._started:
+            good = (eph_m is None or eph_m <= p.origin_max_eph_m) and (
+                satellites is None or satellites >= p.origin_min_satellites
+            )
+            if not good:
+                return every(Status.ORIGIN_PENDING)
+            if self.origin is None:
+                self._origin_fixes.append((float(lat_deg), float(lon_deg), float(alt_msl_m)))
+                if len(self._origin_fixes) < p.origin_fixes:
+                    return every(Status.ORIGIN_PENDING)
+                self.origin = _mean_geodetic(self._origin_fixes)
+            self._start(
+                lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg, vel_down_mps, eph_m, epv_m
+            )
+            return every(Status.INITIALISED)
+
+        north, east, down = geodesy.geodetic2ned(lat_deg, lon_deg, alt_msl_m, *self.origin)
+        vel_n, vel_e, _ = geodesy.speed_course2ned(speed_mps, course_deg)  # (3.26) fixed
+        pos_var, vel_var = self._receiver_variances(eph_m, epv_m)
+        t = int(time_us)
+        velocity = self._correct_direct("gps_velocity", (3, 4), (vel_n, vel_e), vel_var[:2], t)
+        if vel_down_mps is not None:
+            self._correct_direct("gps_vel_down", (5,), (float(vel_down_mps),), vel_var[2:], t)
+        position = self._correct_direct("gps_position", (0, 1), (north, east), pos_var[:2], t)
+        altitude = self._correct_direct("gps_altitude", (2,), (down,), pos_var[2:], t)
+        return GpsUpdate(position, velocity, altitude)
+
+    def _receiver_variances(self, eph_m, epv_m) -> tuple[np.ndarray, np.ndarray]:
+        """R from the receiver profile (23.1, 23.2), scaled up when the fix says it is
+        worse than the profile (never down: a receiver's own figure is optimistic)."""
+        receiver = self.params.receiver
+        pos_var = np.array(receiver.pos_var_ned_m2, dtype=float)
+        vel_var = np.array(receiver.vel_var_ned_m2s2, dtype=float)
+        if eph_m is not None and eph_m > receiver.eph_m:
+            pos_var[:2] *= (eph_m / receiver.eph_m) ** 2
+        if epv_m is not None and epv_m > receiver.epv_m:
+            pos_var[2] *= (epv_m / receiver.epv_m) ** 2
+        return pos_var, vel_var
+
+    def _start(
+        self, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg, vel_down_mps, eph_m, epv_m
+    ) -> None:
+        """Start the state from a fix: position and velocity from it, biases unknown."""
+        p = self.params
+        north, east, down = geodesy.geodetic2ned(lat_deg, lon_deg, alt_msl_m, *self.origin)
+        vel_n, vel_e, _ = geodesy.speed_course2ned(speed_mps, course_deg)
+        pos_var, vel_var = self._receiver_variances(eph_m, epv_m)
+        self.x = np.zeros(N_STATES)
+        self.x[:3] = (north, east, down)
+        self.x[3:6] = (vel_n, vel_e, 0.0 if vel_down_mps is None else float(vel_down_mps))
+        self.x[I_GROUND] = down  # the ground is near where the vehicle starts...
+        variances = np.concatenate(
+            [
+                pos_var,
+                vel_var[:2],
+                [vel_var[2] if vel_down_mps is not None else p.vel_down_sigma0_mps**2],
+                [p.accel_bias_sigma0_mps2**2] * 3,
+                [p.baro_bias_sigma0_m**2],
+                [pos_var[2] + p.ground_sigma0_m**2],  # ...give or take ground_sigma0_m
+            ]
+        )
+        self.P = np.diag(variances)
+        self.P[2, I_GROUND] = self.P[I_GROUND, 2] = pos_var[2]
+        self._started = True
+
+    def update_baro(self, *, time_us: int, baro_alt_m: float) -> Status:
+        """Correct with a barometric altitude (m): baro - alt0 = -down + bias."""
+        status = self._update_baro(time_us, baro_alt_m)
+        self.counts[f"baro:{status.value}"] += 1
+        return status
+
+    def _update_baro(self, time_us, baro_alt_m) -> Status:
+        rejected = self._check_time("baro", time_us)
+        if rejected is not None:
+            return rejected
+        if not _is_number(baro_alt_m):
+            return Status.INVALID
+        self._last_time["baro"] = int(time_us)
+        if not self._started:
+            return Status.NO_ORIGIN
+        h = np.zeros((1, N_STATES))
+        h[0, 2], h[0, I_BARO] = -1.0, 1.0
+        z = np.array([float(baro_alt_m) - self.origin[2]])
+        r = np.array([[self.params.baro_sigma_m**2]])
+        return self._correct("baro", h, z, r, int(time_us), reset_states=(I_BARO,))
+
+    def update_sonar(self, *, time_us: int, range_m: float | None, quat_wxyz) -> Status:
+        """Correct with a downward sonar range (m, along body z), tilt-corrected by the
+        attitude: range cos(roll) cos(pitch) - sonar_offset_m = ground - down.
+
+        None, NaN, readings outside [sonar_min_m, sonar_ceiling_m] and tilts beyond
+        sonar_max_tilt_deg are rejected.
+        """
+        status = self._update_sonar(time_us, range_m, quat_wxyz)
+        self.counts[f"sonar:{status.value}"] += 1
+        return status
+
+    def _update_sonar(self, time_us, range_m, quat_wxyz) -> Status:
+        rejected = self._check_time("sonar", time_us)
+        if rejected is not None:
+            return rejected
+        if range_m is None or not _is_number(range_m):
+            return Status.INVALID
+        quat = _unit_quat(quat_wxyz)
+        if quat is None:
+            return Status.INVALID
+        self._last_time["sonar"] = int(time_us)
+        p = self.params
+        _, qx, qy, _ = quat
+        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # body z . down = cos(roll) cos(pitch)
+        if not p.sonar_min_m <= range_m <= p.sonar_ceiling_m or cos_tilt < self._cos_max_tilt:
+            return Status.OUT_OF_RANGE
+        if not self._started:
+            return Status.NO_ORIGIN
+        height_m = float(range_m) * cos_tilt - p.sonar_offset_m
+        # the noise grows toward the ceiling: a smooth hand-over to barometer and GPS
+        sigma = (
+            p.sonar_sigma_m
+            + (p.sonar_sigma_at_ceiling_m - p.sonar_sigma_m) * (range_m / p.sonar_ceiling_m) ** 2
+        )
+        h = np.zeros((1, N_STATES))
+        h[0, I_GROUND], h[0, 2] = 1.0, -1.0  # height above ground = ground - down
+        z, r = np.array([height_m]), np.array([[sigma**2]])
+        return self._correct("sonar", h, z, r, int(time_us), reset_states=(I_GROUND,))
+
+
+# ------------------------------------------------------------------------- helpers
+def _is_number(value) -> bool:
+    return (
+        isinstance(value, int | float | np.floating | np.integer)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
+
+
+def _is_time(value) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 0
+
+
+def _vec3(value) -> tuple[float, float, float] | None:
+    try:
+        a, b, c = value
+        a, b, c = float(a), float(b), float(c)
+    except (TypeError, ValueError):
+        return None
+    if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+        return a, b, c
+    return None
+
+
+def _unit_quat(value) -> tuple[float, float, float, float] | None:
+    try:
+        w, x, y, z = value
+        w, x, y, z = float(w), float(x), float(y), float(z)
+    except (TypeError, ValueError):
+        return None
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(norm) and 0.5 < norm < 1.5):
+        return None
+    return w / norm, x / norm, y / norm, z / norm
+
+
+def _mean_geodetic(fixes: list[tuple[float, float, float]]) -> tuple[float, float, float]:
+    """Mean of a few fixes metres apart, longitudes unwrapped about the first."""
+    lats, lons, alts = (np.array(v) for v in zip(*fixes, strict=True))
+    lon_ref = lons[0]
+    mean_lon = lon_ref + float(np.mean((lons - lon_ref + 180.0) % 360.0 - 180.0))
+    return float(np.mean(lats)), (mean_lon + 180.0) % 360.0 - 180.0, float(np.mean(alts))
