@@ -1,0 +1,72 @@
+"""Simulated seconds per wall second of the simulator alone, in lockstep over UDP.
+
+Starts `quad-sim` as a process and answers every step from a minimal HIL client (the
+hover pulse), so the figure includes MAVLink encoding and loopback UDP both ways.
+
+    python bench/sim_speed.py [--seconds 20] [--imu-hz 250 50] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from sim.hil_client import HilClient  # noqa: E402
+
+HOVER = (1.7 - 0.9) / 1.1
+
+
+def one_run(imu_hz: float, sim_seconds: float) -> float:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim.cli", "--link", "udpin:127.0.0.1:0",
+         "--imu-hz", str(imu_hz)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO,
+    )  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        port = int(re.search(r"udpin:127\.0\.0\.1:(\d+)", line).group(1))
+        client = HilClient(("127.0.0.1", port))
+        client.hello()
+        steps = round(sim_seconds * imu_hz)
+        client.lockstep(10, [HOVER] * 4)  # warm up
+        t0 = time.perf_counter()
+        client.lockstep(steps, [HOVER] * 4)
+        wall = time.perf_counter() - t0
+        client.close()
+        return sim_seconds / wall
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per run")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per rate; the median is kept")
+    ap.add_argument("--imu-hz", type=float, nargs="+", default=[250.0, 50.0])
+    ap.add_argument("--json", type=Path, help="write the rows here")
+    args = ap.parse_args(argv)
+    rows = []
+    print(f"{'imu_hz':>7} {'speedup (median)':>17} {'runs':>24}")
+    for hz in args.imu_hz:
+        runs = [one_run(hz, args.seconds) for _ in range(args.repeats)]
+        row = {"imu_hz": hz, "speedup": statistics.median(runs), "runs": runs,
+               "sim_seconds": args.seconds}  # fmt: skip
+        rows.append(row)
+        print(f"{hz:7g} {row['speedup']:16.1f}x {' '.join(f'{r:.1f}' for r in runs):>24}")
+    if args.json:
+        args.json.write_text(json.dumps(rows[0] if len(rows) == 1 else rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
