@@ -151,7 +151,8 @@ class FlightAutopilot:
         self.home: tuple[float, float, float] | None = None
         self.nav: NavState | None = None
         self.battery = Battery()
-        self.events: deque[Event] = deque(maxlen=200)
+        self.events: deque[Event] = deque(maxlen=200)  # for the ground station
+        self._bus_events: deque[Event] = deque(maxlen=200)  # for Zenoh telemetry
         self.mission_seq = 0
         self.last_gcs_heartbeat_wall_s: float | None = None
         self.status_extra: dict = {}
@@ -159,12 +160,22 @@ class FlightAutopilot:
         self.s.speed_mps = self.p["WPNAV_SPEED"]
 
     # -- events ----------------------------------------------------------------------
+    def _emit(self, event: Event) -> None:
+        self.events.append(event)
+        self._bus_events.append(event)
+
     def say(self, text: str, severity: int = INFO) -> None:
-        self.events.append(Event(kind="text", text=text, severity=severity))
+        self._emit(Event(kind="text", text=text, severity=severity))
 
     def drain_events(self) -> list[Event]:
         out = list(self.events)
         self.events.clear()
+        return out
+
+    def peek_events(self) -> list[Event]:
+        """Events since the last call, for telemetry (independent of drain_events)."""
+        out = list(self._bus_events)
+        self._bus_events.clear()
         return out
 
     def _set_mode(self, mode: str, why: str = "") -> None:
@@ -178,7 +189,7 @@ class FlightAutopilot:
     def _set_current(self, seq: int) -> None:
         if seq != self.mission_seq:
             self.mission_seq = seq
-            self.events.append(Event(kind="current", seq=seq))
+            self._emit(Event(kind="current", seq=seq))
 
     # -- the ground station's interface ------------------------------------------------
     def gcs_heartbeat(self, wall_time_s: float) -> None:
@@ -479,7 +490,7 @@ class FlightAutopilot:
         return self._fly_target(None, s.hold_point)
 
     def _reached(self, step: PlanStep) -> None:
-        self.events.append(Event(kind="reached", seq=step.seq))
+        self._emit(Event(kind="reached", seq=step.seq))
         if step.kind in ("waypoint", "loiter", "takeoff"):
             self.say(f"reached item {step.seq}")
         self.s.plan_index += 1

@@ -39,13 +39,17 @@ class PipelineConfig:
     gps_profile: str = "seed"
     control_period_s: float = 0.02  # Ts of the report
     estimator_params: dict | None = None
+    declination_deg: float = 0.0  # magnetic declination at home: yaw is reported true
 
 
 class Pipeline:
     def __init__(self, config: PipelineConfig | None = None, *, autopilot: FlightAutopilot):
         self.config = config = config or PipelineConfig()
         self.model = VehicleModel()
-        self.estimator = make_estimator(config.estimator, **(config.estimator_params or {}))
+        est_params = dict(config.estimator_params or {})
+        if config.declination_deg:
+            est_params.setdefault("declination_rad", math.radians(config.declination_deg))
+        self.estimator = make_estimator(config.estimator, **est_params)
         kf_params = GpsKfParams(receiver=RECEIVERS[config.gps_profile],
                                 sonar_offset_m=SONAR_HEIGHT_LANDED_M)  # fmt: skip
         self.kf = GpsKalmanFilter(params=kf_params)
@@ -64,13 +68,14 @@ class Pipeline:
         self.last_sonar: SonarReading | None = None
         self._next_control_us = 0
         self._setpoint = None
-        self._target: Target | None = None
+        self.target: Target | None = None
         self._flying = False
         self._spool_s: float | None = None
         self._landed_since_us: int | None = None
         self.nav: NavState | None = None
         self.estimator_ok = False
         self.step_count = 0
+        self.control_count = 0
         self.rejected: dict[str, int] = {}
 
     @property
@@ -160,6 +165,7 @@ class Pipeline:
                 else self._next_control_us + period_us
             )  # fmt: skip
             self.pulse_ms = self._control(imu, wall_time_s)
+            self.control_count += 1
         return self.pulse_ms
 
     def _nav(self) -> NavState:
@@ -221,7 +227,7 @@ class Pipeline:
         nav = self.nav = self._nav()
         yaw = self.att.yaw_rad
         target = ap.step(nav, wall_time_s=wall_time_s, yaw_rad=yaw)
-        self._target = target
+        self.target = target
         if target.motors == "off":
             self._flying = False
             return None

@@ -140,6 +140,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=_positive, default=None, help="stop after S simulated seconds"
     )
     p.add_argument("--vehicle-id", default="1", help="vehicle id for Zenoh keys (default 1)")
+    p.add_argument(
+        "--zenoh-connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
+    )
+    p.add_argument(
+        "--zenoh-listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on (repeatable)",
+    )
+    p.add_argument(
+        "--no-zenoh",
+        action="store_true",
+        help="publish no sensors or truth on Zenoh (default: publish)",
+    )
     return p  # fmt: skip
 
 
@@ -172,7 +191,18 @@ def main(argv: list[str] | None = None) -> int:
             truth_hz=args.truth_hz,
             link_drop=tuple(args.link_drop),
         )
-        link = SimLink(vehicle, link_cfg)
+        telemetry = None
+        if not args.no_zenoh:
+            from sim.telemetry import SimTelemetry
+
+            telemetry = SimTelemetry(
+                args.vehicle_id,
+                connect=args.zenoh_connect,
+                listen=args.zenoh_listen,
+                seed=args.seed,
+                truth_every=max(1, round(args.imu_hz / args.truth_hz)),
+            )
+        link = SimLink(vehicle, link_cfg, on_step=telemetry)
     except (ValueError, OSError) as exc:
         print(f"quad-sim: error: {exc}", file=sys.stderr)
         return 2
@@ -189,6 +219,8 @@ def main(argv: list[str] | None = None) -> int:
         link.run(args.duration)
     finally:
         link.close()
+        if telemetry is not None:
+            telemetry.close()
         rejected = ", ".join(f"{k}: {v}" for k, v in link.rejected.items()) or "none"
         print(f"quad-sim: stopped at t={vehicle.time_s:.2f}s after {vehicle.step_count} steps; "
               f"hard landings {len(vehicle.hard_landings)}; rejected input: {rejected}",

@@ -1,0 +1,167 @@
+"""`quad-companion`: the flight stack as a MAVLink autopilot process."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from companion.attitude import ESTIMATORS
+from companion.gps_kf import RECEIVERS
+
+DEFAULT_ESTIMATOR = "ekf"  # the best on the simulator streams in bench/estimators.py
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="quad-companion",
+        description="The companion flight stack: attitude estimator, GPS Kalman filter, "
+        "waypoint and attitude controllers, and a MAVLink autopilot (system 1, component 1, "
+        "ArduCopter-style identity and mode numbers) for ground stations such as quad-gcs, "
+        "MAVProxy and MAVSDK. Its clock is the simulator's sensor time stamps.",
+    )
+    p.add_argument(
+        "--sim",
+        default="udpout:127.0.0.1:4560",
+        metavar="udpout:HOST:PORT",
+        help="the simulator's HIL link (default udpout:127.0.0.1:4560)",
+    )
+    p.add_argument(
+        "--gcs",
+        action="append",
+        default=None,
+        metavar="URL",
+        help="ground-station endpoint, repeatable: udpin:HOST:PORT listens and "
+        "answers whoever talks, udpout:HOST:PORT sends to a listening ground "
+        "station (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540, as PX4)",
+    )
+    p.add_argument(
+        "--estimator",
+        choices=sorted(ESTIMATORS),
+        default=DEFAULT_ESTIMATOR,
+        help=f"attitude estimator (default {DEFAULT_ESTIMATOR})",
+    )
+    p.add_argument(
+        "--gps-profile",
+        choices=sorted(RECEIVERS),
+        default="seed",
+        help="the GPS receiver the position filter is tuned for (default seed)",
+    )
+    p.add_argument(
+        "--declination",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="magnetic declination at home, degrees east (Cork: -2.6)",
+    )
+    p.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="parameter file: loaded at start, saved on every change (JSON)",
+    )
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--vehicle-id", default="1", help="vehicle id in Zenoh keys quad/<id>/...")
+    p.add_argument(
+        "--zenoh-connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
+    )
+    p.add_argument(
+        "--zenoh-listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on (repeatable)",
+    )
+    p.add_argument("--no-zenoh", action="store_true", help="publish no internal telemetry")
+    p.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a mission file (QGC WPL, .plan or CSV) to load at start",
+    )
+    p.add_argument(
+        "--autostart",
+        type=float,
+        default=None,
+        metavar="T",
+        help="arm and fly the loaded mission at sensor time T s (repeatable runs)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds of sensor time",
+    )
+    return p  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if not 1 <= args.sysid <= 255:
+        print(f"quad-companion: error: --sysid {args.sysid} not in 1..255", file=sys.stderr)
+        return 2
+    if args.autostart is not None and args.mission is None:
+        print("quad-companion: error: --autostart needs --mission", file=sys.stderr)
+        return 2
+    from companion.service import CompanionService, ServiceConfig
+    from companion.telemetry import make_telemetry
+
+    config = ServiceConfig(
+        sim_url=args.sim,
+        gcs_urls=args.gcs or ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"],
+        estimator=args.estimator,
+        gps_profile=args.gps_profile,
+        params_file=args.params,
+        vehicle_id=args.vehicle_id,
+        system_id=args.sysid,
+        declination_deg=args.declination,
+        mission_file=args.mission,
+        autostart_s=args.autostart,
+    )
+    try:
+        if not args.no_zenoh:
+            config.telemetry = make_telemetry(args.vehicle_id, connect=args.zenoh_connect,
+                                              listen=args.zenoh_listen)  # fmt: skip
+        service = CompanionService(config, log=lambda t: print(t, file=sys.stderr, flush=True))
+    except (ValueError, OSError) as exc:
+        print(f"quad-companion: error: {exc}", file=sys.stderr)
+        return 2
+
+    def _stop(signum, frame):
+        service.stop()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    endpoints = ", ".join(
+        f"{url} (local {host}:{port})"
+        for url, (host, port) in zip(config.gcs_urls, service.gcs.local_addresses, strict=True)
+    )
+    print(f"quad-companion: vehicle link {args.sim}; ground station {endpoints}; "
+          f"estimator {args.estimator}", flush=True)  # fmt: skip
+    try:
+        service.run(args.duration)
+    finally:
+        service.close()
+        if config.telemetry is not None:
+            config.telemetry.close()
+        pl = service.pipeline
+        print(f"quad-companion: stopped at t={pl.time_s:.2f}s after {service.samples} samples; "
+              f"rejected {dict(pl.rejected) or 'none'}", flush=True)  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

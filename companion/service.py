@@ -1,0 +1,246 @@
+"""The companion process: one loop over the vehicle link and the ground-station links.
+
+Each sensor step from the simulator runs the pipeline at once and is answered with
+actuators; the ground-station sockets are read whenever select() says they are ready
+and telemetry goes out when due. Nothing waits on a ground station.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from companion.autopilot import PARAMS, FlightAutopilot
+from companion.interfaces import VehicleStatus
+from companion.pipeline import Pipeline, PipelineConfig
+from companion.vehicle_link import VehicleLink
+
+# MAV_SYS_STATUS_SENSOR bits
+GYRO, ACCEL, MAG, BARO, GPS, SONAR, AHRS, PREARM = (
+    0x1,
+    0x2,
+    0x4,
+    0x8,
+    0x20,
+    0x10,
+    0x200000,
+    0x10000000,
+)
+PRESENT = GYRO | ACCEL | MAG | BARO | GPS | AHRS | PREARM
+
+
+@dataclass
+class ServiceConfig:
+    sim_url: str = "udpout:127.0.0.1:4560"
+    gcs_urls: list[str] = field(default_factory=lambda: ["udpout:127.0.0.1:14550"])
+    estimator: str = "ekf"
+    gps_profile: str = "seed"
+    params_file: Path | None = None
+    vehicle_id: str = "1"
+    system_id: int = 1
+    declination_deg: float = 0.0
+    mission_file: Path | None = None  # load at start
+    autostart_s: float | None = None  # arm and fly the mission at this sensor time
+    telemetry: Callable[[str, dict, int], None] | None = None  # (topic, payload, time_us)
+
+
+class CompanionService:
+    def __init__(self, config: ServiceConfig, *, log: Callable[[str], None] = print) -> None:
+        from companion.gcs_server import GcsServer
+        from companion.params import ParamStore
+
+        self.config = config
+        self.log = log
+        self.params = ParamStore(path=config.params_file)
+        values = {}
+        for name, (default, lo, hi, text) in PARAMS.items():
+            values[name] = self.params.register(name, default=default, min=lo, max=hi,
+                                                description=text,
+                                                on_change=self._param_changed)  # fmt: skip
+        self.autopilot = FlightAutopilot(params=values)
+        self.autopilot.status_fn = self.status
+        self.pipeline = Pipeline(
+            PipelineConfig(estimator=config.estimator, gps_profile=config.gps_profile,
+                           declination_deg=config.declination_deg),
+            autopilot=self.autopilot,
+        )  # fmt: skip
+        self.link = VehicleLink(config.sim_url)
+        self.gcs = GcsServer(self.autopilot, list(config.gcs_urls), params=self.params,
+                             system_id=config.system_id)  # fmt: skip
+        self._running = True
+        self._t0_wall = time.monotonic()
+        self.samples = 0
+        self.step_us: list[float] = []  # pipeline cost per sample, for the benchmark
+        self._autostarted = False
+        if config.mission_file is not None:
+            self._load_mission(config.mission_file)
+
+    def _param_changed(self, name: str, value: float) -> None:
+        self.autopilot.p[name] = value
+
+    def _load_mission(self, path: Path) -> None:
+        from companion.mission import MissionItem
+        from gcs.missions import read_mission
+
+        mission = read_mission(path)  # raises MissionFileError naming file, line, field
+        h = mission.home
+        home = MissionItem(
+            seq=0,
+            frame=0,
+            command=16,
+            lat_deg=h.lat_deg if h else 0.0,
+            lon_deg=h.lon_deg if h else 0.0,
+            alt_m=h.alt_m if h else 0.0,
+        )
+        self.pending_mission = [home, *mission.items]  # items are numbered 1..n
+
+    def stop(self) -> None:
+        self._running = False
+
+    # -- telemetry for the ground station ---------------------------------------------
+    def status(self) -> VehicleStatus:
+        pl, ap = self.pipeline, self.autopilot
+        att = pl.att
+        nav = pl.nav
+        quat = att.quat_wxyz if att else (1.0, 0.0, 0.0, 0.0)
+        roll, pitch, yaw = (att.roll_rad, att.pitch_rad, att.yaw_rad) if att else (0.0,) * 3
+        rates = att.rates_rad_s if att else (0.0, 0.0, 0.0)
+        pos = nav.pos_ned_m if nav else (0.0, 0.0, 0.0)
+        vel = nav.vel_ned_mps if nav else (0.0, 0.0, 0.0)
+        home = ap.home
+        if home is not None and pl.kf.initialised:
+            from companion.geodesy import ned2geodetic
+
+            lat, lon, alt = ned2geodetic(pos[0], pos[1], pos[2], *home)
+        else:
+            lat = lon = alt = 0.0
+        g = pl.last_gps
+        health = 0
+        if pl.calibrated:
+            health |= GYRO | ACCEL | BARO
+        if pl.estimator_ok:
+            health |= MAG | AHRS
+        if nav is not None and nav.gps_ok:
+            health |= GPS
+        if not ap._ready_to_fly():
+            health |= PREARM
+        total = len(ap.items)
+        if total == 0:
+            mission_state = 1
+        elif ap.s.mission_complete:
+            mission_state = 5
+        elif ap.s.mission_started:
+            mission_state = 3
+        else:
+            mission_state = 2
+        return VehicleStatus(
+            time_boot_ms=round(pl.time_s * 1000),
+            armed=ap.s.armed,
+            mode=ap.s.mode,
+            custom_mode=_custom_mode(ap),
+            system_status=4 if ap.s.armed else 3,
+            landed_state=ap.s.landed_state,
+            quat_wxyz=tuple(quat),
+            roll_rad=roll,
+            pitch_rad=pitch,
+            yaw_rad=yaw,
+            rates_rad_s=tuple(rates),
+            lat_deg=float(lat),
+            lon_deg=float(lon),
+            alt_msl_m=float(alt),
+            rel_alt_m=-pos[2],
+            pos_ned_m=pos,
+            vel_ned_mps=vel,
+            home=home,
+            gps_fix_type=g.fix_type if g else 0,
+            gps_satellites=g.satellites if g else 0,
+            gps_lat_deg=g.lat_deg if g else 0.0,
+            gps_lon_deg=g.lon_deg if g else 0.0,
+            gps_alt_msl_m=g.alt_msl_m if g else 0.0,
+            gps_eph_m=g.eph_m if g else 99.99,
+            gps_epv_m=g.epv_m if g else 99.99,
+            gps_speed_mps=g.speed_mps if g else 0.0,
+            gps_course_deg=(g.course_deg or 0.0) if g else 0.0,
+            battery_voltage_v=ap.battery.voltage_v,
+            battery_current_a=ap.battery.current_a,
+            battery_remaining_pct=ap.battery.remaining_pct,
+            sensors_present=PRESENT,
+            sensors_health=health,
+            mission_seq=ap.mission_seq,
+            mission_total=total,
+            mission_state=mission_state,
+            position_valid=bool(nav.position_valid) if nav else False,
+            failsafes=tuple(ap.s.failsafes),
+        )
+
+    # -- the loop --------------------------------------------------------------------
+    def _autostart(self) -> None:
+        ap = self.autopilot
+        if self._autostarted or self.config.autostart_s is None:
+            return
+        if self.pipeline.time_s < self.config.autostart_s:
+            return
+        if getattr(self, "pending_mission", None) is not None and ap.home is not None:
+            result, reason = ap.replace_mission(self.pending_mission)
+            if result != 0:
+                self.log(f"quad-companion: mission refused: {reason}")
+                self._autostarted = True
+                return
+            self.pending_mission = None
+        r = ap.command(400, (1.0,))
+        if r.accepted:
+            ap.set_mode(3)  # AUTO: the mission starts now that the vehicle is armed
+            self._autostarted = True
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Serve until stop() or `duration_s` of sensor time."""
+        link, gcs = self.link, self.gcs
+        socks = [link.sock, *gcs.sockets]
+        last_hello = -1.0
+        next_tick = 0.0
+        while self._running:
+            now = time.monotonic()
+            if link.last_time_us < 0 and now - last_hello > 0.5:
+                link.hello()
+                last_hello = now
+            ready, _, _ = select.select(socks, [], [], 0.02)
+            if link.sock in ready:
+                for imu, gps_reading, sonar in link.receive():
+                    t0 = time.perf_counter()
+                    pulses = self.pipeline.step(imu, gps_reading, sonar, wall_time_s=now)
+                    link.send(imu.time_us, pulses)
+                    self.step_us.append((time.perf_counter() - t0) * 1e6)
+                    self.samples += 1
+                    self._autostart()
+                    if self.config.telemetry is not None:
+                        self._publish(imu)
+            now = time.monotonic()
+            if len(ready) > (link.sock in ready):
+                gcs.poll(now)
+            if now >= next_tick:
+                gcs.tick(now)
+                next_tick = now + 0.01
+            if duration_s is not None and self.pipeline.time_s >= duration_s:
+                break
+
+    def _publish(self, imu) -> None:
+        """Internal telemetry on Zenoh (companion/telemetry.py decides what and how often)."""
+        self.config.telemetry(self, imu)
+
+    def close(self) -> None:
+        self.link.close()
+        self.gcs.close()
+
+
+def _custom_mode(ap: FlightAutopilot) -> int:
+    from companion.autopilot import MODE_NUMBER
+
+    return MODE_NUMBER.get(ap.s.mode, 0)
+
+
+def is_finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)

@@ -1,0 +1,137 @@
+"""The companion's internal telemetry on Zenoh (topics and schemas: logs/schemas.py).
+
+At every control step: estimate/attitude, estimate/position, setpoint, actuators; the
+mode when it changes (and once a second); every autopilot event; a meta record at start.
+Sensor data and truth are published by the simulator itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+from logs.bus import TelemetryPublisher, open_session
+
+SEVERITY = {
+    0: "emergency",
+    1: "alert",
+    2: "critical",
+    3: "error",
+    4: "warning",
+    5: "notice",
+    6: "info",
+    7: "debug",
+}
+
+
+class ZenohTelemetry:
+    def __init__(self, vehicle_id: str, *, connect: list[str], listen: list[str]) -> None:
+        self.session = open_session(connect=connect or None, listen=listen or None)
+        self.pub = TelemetryPublisher(self.session, vehicle_id)
+        self._last_control = -1
+        self._last_mode: tuple | None = None
+        self._mode_time_us = 0
+        self._meta_sent = False
+
+    def __call__(self, service, imu) -> None:
+        pl, ap = service.pipeline, service.autopilot
+        t = imu.time_us
+        pub = self.pub
+        if not self._meta_sent:
+            self._meta_sent = True
+            pub.publish(
+                "meta",
+                {
+                    "source": "companion",
+                    "software_version": _version(),
+                    "estimator": service.config.estimator,
+                    "parameters": dict(ap.p),
+                },
+                time_us=t,
+            )
+        for ev in ap.peek_events():
+            if ev.kind == "text":
+                pub.publish(
+                    "event",
+                    {
+                        "severity": SEVERITY.get(ev.severity, "info"),
+                        "text": ev.text,
+                        "source": "companion",
+                    },
+                    time_us=t,
+                )
+        mode = (ap.s.mode, ap.s.armed, ap.s.landed_state == 1)
+        if mode != self._last_mode or t - self._mode_time_us >= 1_000_000:
+            self._last_mode, self._mode_time_us = mode, t
+            pub.publish("mode", {"mode": mode[0], "armed": mode[1], "landed": mode[2]}, time_us=t)
+        if pl.control_count == self._last_control or pl.att is None:
+            return
+        self._last_control = pl.control_count
+        att = pl.att
+        cov = att.covariance
+        pub.publish(
+            "estimate/attitude",
+            {
+                "estimator": service.config.estimator,
+                "quat_wxyz": att.quat_wxyz,
+                "euler_deg": [math.degrees(a) for a in (att.roll_rad, att.pitch_rad, att.yaw_rad)],
+                "rates_rad_s": att.rates_rad_s,
+                "gyro_bias_rad_s": att.gyro_bias_rad_s,
+                "covariance_diag": None if cov is None else [float(v) for v in cov.diagonal()],
+            },
+            time_us=t,
+        )
+        nav = pl.nav
+        if nav is not None and pl.kf.initialised and ap.home is not None:
+            from companion.geodesy import ned2geodetic
+
+            lat, lon, alt = ned2geodetic(*nav.pos_ned_m, *ap.home)
+            kf = pl.kf.state
+            pub.publish(
+                "estimate/position",
+                {
+                    "pos_ned_m": nav.pos_ned_m,
+                    "vel_ned_mps": nav.vel_ned_mps,
+                    "lat_deg": float(lat),
+                    "lon_deg": float(lon),
+                    "alt_m": float(alt),
+                    "covariance_diag": [float(v) for v in kf.covariance.diagonal()[:6]],
+                    "position_valid": bool(nav.position_valid),
+                    "innovation": [float(v) for v in kf.last_innovation],
+                },
+                time_us=t,
+            )
+        st = pl.controller.status
+        target = pl.target
+        if target is not None:
+            flying = target.motors == "fly"
+            pub.publish(
+                "setpoint",
+                {
+                    "pos_ned_m": target.pos_ned_m if flying else None,
+                    "vel_ned_mps": None,
+                    "euler_deg": [math.degrees(a) for a in st.euler_ref_rad]
+                    if st and flying
+                    else None,
+                    "thrust_n": st.thrust_cmd_n if st and flying else None,
+                },
+                time_us=t,
+            )
+        pulses = pl.pulse_ms
+        pub.publish("actuators", {"pulse_ms": list(pulses) if pulses else [0.0] * 4}, time_us=t)
+
+    def close(self) -> None:
+        self.pub.close()
+        self.session.close()
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quadstack")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def make_telemetry(vehicle_id: str, *, connect: list[str], listen: list[str]) -> ZenohTelemetry:
+    return ZenohTelemetry(vehicle_id, connect=connect, listen=listen)
