@@ -7,14 +7,36 @@ usage), 3 no vehicle or a timeout.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
+from pathlib import Path
 
 from gcs.errors import LinkTimeout, MissionFileError, VehicleRefused
+from gcs.fly import check_flyable, fly
+from gcs.link import SETTABLE_MODES, Link
 from gcs.mission_model import Home
 from gcs.mission_summary import summarize
-from gcs.missions import FORMATS, MissionLimits, detect_format, read_mission
+from gcs.mission_transfer import clear_mission, download_mission, upload_mission
+from gcs.missions import (
+    FORMATS,
+    MissionLimits,
+    detect_format,
+    format_mission,
+    read_mission,
+    write_mission,
+)
+from gcs.params import (
+    check_name,
+    format_param_file,
+    load_params,
+    param_get,
+    param_list,
+    param_set,
+    read_param_file,
+)
 from gcs.show import summary_json, summary_text
+from gcs.status import collect_status, status_json, status_line, status_text
 
 EXIT_OK = 0
 EXIT_REFUSED = 1
@@ -83,6 +105,22 @@ def _mission_file_parent() -> argparse.ArgumentParser:
     return parent
 
 
+def _link_command(commands, name: str, handler, help_text: str) -> argparse.ArgumentParser:
+    sub = commands.add_parser(name, help=help_text, description=help_text)
+    sub.set_defaults(handler=handler)
+    return sub
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be finite")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quad-gcs",
@@ -109,6 +147,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="how long to wait for the vehicle (default 10 s)",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    status = _link_command(commands, "status", _status, "the vehicle's telemetry")
+    status.add_argument("--watch", action="store_true", help="print a line every second")
+    status.add_argument(
+        "--count",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="with --watch: stop after N lines (default: until Ctrl-C)",
+    )
+    status.add_argument("--json", action="store_true", help="print JSON")
 
     mission = commands.add_parser(
         "mission",
@@ -140,6 +189,135 @@ def build_parser() -> argparse.ArgumentParser:
     )
     show.add_argument("--json", action="store_true", help="print JSON")
     show.set_defaults(handler=_mission_show)
+    upload = mission_commands.add_parser(
+        "upload",
+        parents=[_mission_file_parent()],
+        help="check a mission file and upload it",
+        description="Check a mission file and upload it with the MAVLink mission protocol.",
+    )
+    upload.set_defaults(handler=_mission_upload)
+    download = mission_commands.add_parser(
+        "download",
+        help="download the vehicle's mission",
+        description="Download the vehicle's mission to FILE (format from the extension), "
+        "or print it as QGC WPL 110.",
+    )
+    download.add_argument("file", metavar="FILE", nargs="?", help="where to write it")
+    download.add_argument("--format", choices=FORMATS, help="force the file format")
+    download.set_defaults(handler=_mission_download)
+    clear = mission_commands.add_parser(
+        "clear", help="clear the vehicle's mission", description="Clear the vehicle's mission."
+    )
+    clear.set_defaults(handler=_mission_clear)
+
+    _link_command(commands, "arm", _arm, "arm the motors")
+    disarm = _link_command(commands, "disarm", _disarm, "disarm the motors")
+    disarm.add_argument(
+        "--force", action="store_true", help="disarm even in flight (MAVLink's 21196 in param2)"
+    )
+    takeoff = _link_command(
+        commands, "takeoff", _takeoff, "take off to ALT metres above home (GUIDED + NAV_TAKEOFF)"
+    )
+    takeoff.add_argument("alt", type=_positive_float, metavar="ALT")
+    takeoff.add_argument(
+        "--ceiling",
+        type=_positive_float,
+        default=120.0,
+        metavar="M",
+        help="highest altitude allowed (default 120 m)",
+    )
+    _link_command(commands, "start", _start, "start the mission (AUTO + MISSION_START)")
+    _link_command(commands, "hold", _hold, "hold position (LOITER)")
+    _link_command(commands, "rtl", _rtl, "return to launch (NAV_RETURN_TO_LAUNCH)")
+    _link_command(commands, "land", _land, "land where the vehicle is (NAV_LAND)")
+    goto = _link_command(
+        commands, "goto", _goto, "fly to LAT LON at ALT metres above home (DO_REPOSITION)"
+    )
+    goto.add_argument("lat", type=_finite, metavar="LAT")
+    goto.add_argument("lon", type=_finite, metavar="LON")
+    goto.add_argument("alt", type=_finite, metavar="ALT")
+    goto.add_argument(
+        "--ceiling",
+        type=_positive_float,
+        default=120.0,
+        metavar="M",
+        help="highest altitude allowed (default 120 m)",
+    )
+    mode = _link_command(commands, "mode", _mode, "set the flight mode (ArduCopter's names)")
+    mode.add_argument(
+        "name",
+        metavar="NAME",
+        type=str.upper,
+        choices=list(SETTABLE_MODES),
+        help=", ".join(SETTABLE_MODES),
+    )
+
+    fly = commands.add_parser(
+        "fly",
+        parents=[_mission_file_parent()],
+        help="fly a mission from the ground to the ground",
+        description="Upload, arm, take off, start, follow the mission, and exit 0 once it "
+        "has ended with the vehicle landed and disarmed.",
+    )
+    fly.add_argument(
+        "--speed",
+        type=_positive_float,
+        default=5.0,
+        metavar="M_S",
+        help="planned speed for the ETA (default 5 m/s)",
+    )
+    fly.add_argument(
+        "--takeoff-alt",
+        type=_positive_float,
+        default=None,
+        metavar="M",
+        help="take-off altitude (default: the mission's first)",
+    )
+    fly.add_argument(
+        "--max-time",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="give up after S seconds (default: 3 x the planned time + 2 min)",
+    )
+    fly.set_defaults(handler=_fly)
+
+    param = commands.add_parser(
+        "param", help="vehicle parameters", description="Vehicle parameters."
+    )
+    param_commands = param.add_subparsers(dest="param_command", required=True, metavar="ACTION")
+    param_list_parser = param_commands.add_parser(
+        "list", help="list every parameter", description="List every parameter."
+    )
+    param_list_parser.add_argument("--json", action="store_true", help="print JSON")
+    param_list_parser.set_defaults(handler=_param_list)
+    param_get_parser = param_commands.add_parser(
+        "get", help="print one parameter", description="Print one parameter."
+    )
+    param_get_parser.add_argument("name", metavar="NAME")
+    param_get_parser.set_defaults(handler=_param_get)
+    param_set_parser = param_commands.add_parser(
+        "set",
+        help="set one parameter",
+        description="Set one parameter; the vehicle must confirm the new value.",
+    )
+    param_set_parser.add_argument("name", metavar="NAME")
+    param_set_parser.add_argument("value", type=_finite, metavar="VALUE")
+    param_set_parser.set_defaults(handler=_param_set)
+    param_save = param_commands.add_parser(
+        "save",
+        help="save every parameter to FILE",
+        description="Save every parameter to FILE (NAME VALUE lines).",
+    )
+    param_save.add_argument("file", metavar="FILE")
+    param_save.set_defaults(handler=_param_save)
+    param_load = param_commands.add_parser(
+        "load",
+        help="set the parameters of FILE",
+        description="Set every parameter of FILE that differs on the vehicle.",
+    )
+    param_load.add_argument("file", metavar="FILE")
+    param_load.set_defaults(handler=_param_load)
     return parser
 
 
@@ -161,6 +339,225 @@ def _mission_show(args: argparse.Namespace) -> int:
 def _head(path: str) -> str:
     with open(path, encoding="utf-8-sig", errors="replace") as file:
         return file.read(64)
+
+
+def _open_link(args: argparse.Namespace) -> Link:
+    link = Link(url=args.connect, sysid=args.sysid, timeout_s=args.timeout)
+    try:
+        link.wait_vehicle()
+    except BaseException:
+        link.close()
+        raise
+    return link
+
+
+def _with_link(action):
+    def handler(args: argparse.Namespace) -> int:
+        link = _open_link(args)
+        try:
+            return action(link, args)
+        finally:
+            link.close()
+
+    return handler
+
+
+def _report(text: str) -> None:
+    print(text, flush=True)
+
+
+@_with_link
+def _status(link: Link, args: argparse.Namespace) -> int:
+    if not args.watch:
+        status = collect_status(link, duration_s=min(1.2, args.timeout))
+        print(status_json(status) if args.json else status_text(status))
+        return EXIT_OK
+    printed = 0
+    try:
+        while args.count is None or printed < args.count:
+            status = collect_status(link, duration_s=1.0)
+            age_s = link.heartbeat_age_s()
+            if age_s is not None and age_s > args.timeout:
+                raise LinkTimeout(f"lost the vehicle: no heartbeat for {age_s:.1f} s")
+            if args.json:
+                print(json.dumps(json.loads(status_json(status))), flush=True)
+            else:
+                _report(status_line(status))
+            printed += 1
+    except KeyboardInterrupt:
+        return EXIT_OK
+    return EXIT_OK
+
+
+def _read_checked(args: argparse.Namespace):
+    return read_mission(args.file, fmt=args.format, limits=_limits(args))
+
+
+def _mission_upload(args: argparse.Namespace) -> int:
+    mission = _read_checked(args)  # refused before anything is sent
+    link = _open_link(args)
+    try:
+        count = upload_mission(link, mission)
+    finally:
+        link.close()
+    _report(f"uploaded {len(mission.items)} items ({count} on the wire)")
+    return EXIT_OK
+
+
+@_with_link
+def _mission_download(link: Link, args: argparse.Namespace) -> int:
+    mission = download_mission(link)
+    if args.file is None:
+        print(format_mission(mission, args.format or "wpl"), end="")
+    else:
+        write_mission(mission, args.file, fmt=args.format)
+        _report(f"downloaded {len(mission.items)} items to {args.file}")
+    return EXIT_OK
+
+
+@_with_link
+def _mission_clear(link: Link, args: argparse.Namespace) -> int:
+    clear_mission(link)
+    _report("mission cleared")
+    return EXIT_OK
+
+
+@_with_link
+def _arm(link: Link, args: argparse.Namespace) -> int:
+    link.arm()
+    _report("armed")
+    return EXIT_OK
+
+
+@_with_link
+def _disarm(link: Link, args: argparse.Namespace) -> int:
+    link.disarm(force=args.force)
+    _report("disarmed")
+    return EXIT_OK
+
+
+def _takeoff(args: argparse.Namespace) -> int:
+    if args.alt > args.ceiling:
+        raise ValueError(
+            f"take-off altitude {args.alt:g} m is above the ceiling {args.ceiling:g} m"
+        )
+    return _with_link(_do_takeoff)(args)
+
+
+def _do_takeoff(link: Link, args: argparse.Namespace) -> int:
+    link.takeoff(args.alt)
+    _report(f"taking off to {args.alt:g} m")
+    return EXIT_OK
+
+
+@_with_link
+def _start(link: Link, args: argparse.Namespace) -> int:
+    link.start_mission()
+    _report("mission started")
+    return EXIT_OK
+
+
+@_with_link
+def _hold(link: Link, args: argparse.Namespace) -> int:
+    link.hold()
+    _report("holding (LOITER)")
+    return EXIT_OK
+
+
+@_with_link
+def _rtl(link: Link, args: argparse.Namespace) -> int:
+    link.return_to_launch()
+    _report("returning to launch")
+    return EXIT_OK
+
+
+@_with_link
+def _land(link: Link, args: argparse.Namespace) -> int:
+    link.land()
+    _report("landing")
+    return EXIT_OK
+
+
+def _goto(args: argparse.Namespace) -> int:
+    if not (-90 <= args.lat <= 90 and -180 <= args.lon <= 180):
+        raise ValueError(f"goto target {args.lat:g}, {args.lon:g} is beyond +-90 / +-180 degrees")
+    if not 0 < args.alt <= args.ceiling:
+        raise ValueError(f"goto altitude {args.alt:g} m is outside (0, {args.ceiling:g}] m")
+    return _with_link(_do_goto)(args)
+
+
+def _do_goto(link: Link, args: argparse.Namespace) -> int:
+    link.goto(args.lat, args.lon, args.alt)
+    _report(f"going to {args.lat:.7f}, {args.lon:.7f} at {args.alt:g} m")
+    return EXIT_OK
+
+
+@_with_link
+def _mode(link: Link, args: argparse.Namespace) -> int:
+    link.set_mode(args.name)
+    _report(f"mode {args.name}")
+    return EXIT_OK
+
+
+def _fly(args: argparse.Namespace) -> int:
+    mission = _read_checked(args)
+    check_flyable(mission)
+    link = _open_link(args)
+    try:
+        fly(
+            link,
+            mission,
+            speed_m_s=args.speed,
+            takeoff_alt_m=args.takeoff_alt,
+            max_time_s=args.max_time,
+            out=_report,
+        )
+    finally:
+        link.close()
+    return EXIT_OK
+
+
+@_with_link
+def _param_list(link: Link, args: argparse.Namespace) -> int:
+    params = param_list(link)
+    if args.json:
+        print(json.dumps({p.name: p.value for p in params.values()}, indent=2))
+    else:
+        print(format_param_file(params), end="")
+    return EXIT_OK
+
+
+@_with_link
+def _param_get(link: Link, args: argparse.Namespace) -> int:
+    value = param_get(link, check_name(args.name))
+    print(f"{value.name} {value.text}")
+    return EXIT_OK
+
+
+@_with_link
+def _param_set(link: Link, args: argparse.Namespace) -> int:
+    value = param_set(link, check_name(args.name), args.value)
+    print(f"{value.name} {value.text}")
+    return EXIT_OK
+
+
+@_with_link
+def _param_save(link: Link, args: argparse.Namespace) -> int:
+    params = param_list(link)
+    Path(args.file).write_text(format_param_file(params), encoding="utf-8")
+    _report(f"saved {len(params)} parameters to {args.file}")
+    return EXIT_OK
+
+
+def _param_load(args: argparse.Namespace) -> int:
+    values = read_param_file(args.file)  # refused before anything is sent
+    return _with_link(lambda link, a: _do_param_load(link, values, a))(args)
+
+
+def _do_param_load(link: Link, values: dict[str, float], args: argparse.Namespace) -> int:
+    changed = load_params(link, values)
+    _report(f"set {changed} of {len(values)} parameters from {args.file}")
+    return EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:
