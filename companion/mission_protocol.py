@@ -1,0 +1,389 @@
+"""The vehicle side of the MAVLink mission protocol (https://mavlink.io/en/services/mission.html).
+
+Upload: MISSION_COUNT -> MISSION_REQUEST_INT seq 0..n-1 (to the client's system and
+component) -> MISSION_ITEM_INT, or the legacy MISSION_ITEM with float degrees (then the
+following requests are plain MISSION_REQUEST, the style the client used) -> after the
+last item the whole mission goes to `autopilot.replace_mission`, which validates and
+installs it atomically -> MISSION_ACK with its result. Each item is built with
+`companion.mission.make_item`; a bad item ends the upload at once with the
+MAV_MISSION_* code naming the field and a STATUSTEXT with the reason, and the old
+mission stays. A request not answered within `timeout_s` is sent again, `retries` times,
+then the upload is cancelled (MISSION_ACK OPERATION_CANCELLED). An item with a later seq
+than expected is answered by asking again for the expected one; an earlier seq (a
+duplicate crossing our request) is ignored. MISSION_COUNT 0 clears the mission.
+
+Download: MISSION_REQUEST_LIST -> MISSION_COUNT; each MISSION_REQUEST_INT / MISSION_REQUEST
+is answered with MISSION_ITEM_INT / MISSION_ITEM from a snapshot taken at the
+REQUEST_LIST (so an upload meanwhile cannot mix two missions); the client's MISSION_ACK
+ends it. Items go back exactly as they were uploaded.
+
+Other mission types: the vehicle has no geofence or rally points to store. An empty
+FENCE or RALLY upload (count 0, which QGroundControl and MAVSDK may send) and a clear of
+them are accepted; a download of them answers count 0; a non-empty upload is answered
+MISSION_ACK UNSUPPORTED with a STATUSTEXT. MISSION_CLEAR_ALL of type ALL clears the mission.
+
+One upload at a time: MISSION_COUNT from another client during an upload is answered
+DENIED; a new MISSION_COUNT from the same client restarts its upload.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion import mav_adapter
+from companion.interfaces import Autopilot
+from companion.mission import (
+    MISSION_ACCEPTED,
+    MISSION_DENIED,
+    MISSION_INVALID_SEQUENCE,
+    MISSION_NO_SPACE,
+    MISSION_OPERATION_CANCELLED,
+    MISSION_UNSUPPORTED,
+    MissionItem,
+    make_item,
+)
+
+MISSION_TYPE_MISSION = 0
+MISSION_TYPE_FENCE = 1
+MISSION_TYPE_RALLY = 2
+MISSION_TYPE_ALL = 255
+EMPTY_TYPES = frozenset({MISSION_TYPE_FENCE, MISSION_TYPE_RALLY})  # always empty here
+
+MAV_SEVERITY_WARNING = 4
+MAV_SEVERITY_INFO = 6
+DOWNLOAD_IDLE_S = 5.0  # a download snapshot is dropped after this long without requests
+REACK_S = 3.0  # how long a finished upload's ACK is repeated for a repeated last item
+
+
+@dataclass(frozen=True, kw_only=True)
+class Client:
+    """Who sent a message and how to answer: the link, its address, its MAVLink ids."""
+
+    link: object  # companion.mav_links.UdpLink
+    address: tuple[str, int]
+    system: int
+    component: int
+
+    @property
+    def key(self) -> tuple[int, int]:
+        return (self.system, self.component)
+
+
+@dataclass(kw_only=True)
+class _Upload:
+    client: Client
+    count: int
+    items: list[MissionItem] = field(default_factory=list)
+    legacy: bool = False
+    deadline_s: float = 0.0
+    tries: int = 0
+
+    @property
+    def expected(self) -> int:
+        return len(self.items)
+
+
+@dataclass(kw_only=True)
+class _Finished:
+    key: tuple[int, int]
+    last_seq: int
+    result: int
+    until_s: float
+
+
+@dataclass(kw_only=True)
+class _Download:
+    items: list[MissionItem]
+    idle_until_s: float
+
+
+Send = Callable[[Client, mavlink.MAVLink_message], None]
+Say = Callable[[str, int], None]
+
+
+class MissionProtocol:
+    """Mission upload, download, clear and set-current for one vehicle."""
+
+    def __init__(
+        self,
+        autopilot: Autopilot,
+        *,
+        send: Send,
+        broadcast: Callable[[mavlink.MAVLink_message], None],
+        say: Say,
+        stats: Counter,
+        timeout_s: float = 0.5,
+        retries: int = 5,
+        max_items: int | Callable[[], int] = 500,
+    ) -> None:
+        if not timeout_s > 0:
+            raise ValueError(f"mission timeout_s must be > 0, got {timeout_s!r}")
+        if retries < 0:
+            raise ValueError(f"mission retries must be >= 0, got {retries!r}")
+        self.autopilot = autopilot
+        self._send = send
+        self._broadcast = broadcast
+        self._say = say
+        self.stats = stats
+        self.timeout_s = timeout_s
+        self.retries = retries
+        self.max_items = max_items
+        self.upload: _Upload | None = None
+        self._finished: _Finished | None = None
+        self._downloads: dict[tuple[int, int], _Download] = {}
+        self._handlers = {
+            mavlink.MAVLINK_MSG_ID_MISSION_COUNT: self._on_count,
+            mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_item,
+            mavlink.MAVLINK_MSG_ID_MISSION_ITEM: self._on_item,
+            mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_request_list,
+            mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self._on_request,
+            mavlink.MAVLINK_MSG_ID_MISSION_REQUEST: self._on_request,
+            mavlink.MAVLINK_MSG_ID_MISSION_ACK: self._on_ack,
+            mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_clear_all,
+            mavlink.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_set_current,
+        }
+
+    @property
+    def message_ids(self) -> frozenset[int]:
+        return frozenset(self._handlers)
+
+    def handle(self, msg: mavlink.MAVLink_message, client: Client, now_s: float) -> None:
+        self._handlers[msg.get_msgId()](msg, client, now_s)
+
+    def tick(self, now_s: float) -> None:
+        """Re-request on timeout; give up after `retries`; forget idle downloads."""
+        up = self.upload
+        if up is not None and now_s >= up.deadline_s:
+            if up.tries >= self.retries:
+                self.upload = None
+                self.stats["mission_timeouts"] += 1
+                self._ack(up.client, MISSION_OPERATION_CANCELLED)
+                self._say(
+                    f"Mission upload cancelled: no item {up.expected} of {up.count} after "
+                    f"{up.tries + 1} requests",
+                    MAV_SEVERITY_WARNING,
+                )
+            else:
+                up.tries += 1
+                self.stats["mission_rerequests"] += 1
+                self._request(up, now_s)
+        for key in [k for k, d in self._downloads.items() if now_s > d.idle_until_s]:
+            del self._downloads[key]
+
+    # -- upload --------------------------------------------------------------------
+    def _on_count(self, msg, client: Client, now_s: float) -> None:
+        mission_type = msg.mission_type
+        if mission_type in EMPTY_TYPES:
+            if msg.count == 0:
+                self._ack(client, MISSION_ACCEPTED, mission_type)
+            else:
+                self._refuse(
+                    client,
+                    MISSION_UNSUPPORTED,
+                    f"Mission type {mission_type} (fence/rally) is not supported",
+                    mission_type,
+                )
+            return
+        if mission_type != MISSION_TYPE_MISSION:
+            self._refuse(
+                client,
+                MISSION_UNSUPPORTED,
+                f"Mission upload of type {mission_type} is not supported",
+                mission_type,
+            )
+            return
+        if self.upload is not None and self.upload.client.key != client.key:
+            other = self.upload.client
+            self._refuse(
+                client,
+                MISSION_DENIED,
+                f"Mission upload refused: one from {other.system}/{other.component} is in progress",
+            )
+            return
+        self.upload = None
+        self._finished = None
+        if msg.count == 0:
+            result, reason = self.autopilot.clear_mission()
+            self._finish(client, -1, result, reason, now_s)
+            return
+        max_items = int(self.max_items()) if callable(self.max_items) else self.max_items
+        if msg.count > max_items:
+            self._refuse(
+                client,
+                MISSION_NO_SPACE,
+                f"Mission refused: {msg.count} items, the limit is {max_items}",
+            )
+            return
+        self.upload = _Upload(client=client, count=msg.count)
+        self._request(self.upload, now_s)
+
+    def _on_item(self, msg, client: Client, now_s: float) -> None:
+        if msg.mission_type != MISSION_TYPE_MISSION:
+            self.stats["mission_unexpected"] += 1
+            return
+        up = self.upload
+        if up is None or up.client.key != client.key:
+            done = self._finished
+            if (
+                done
+                and done.key == client.key
+                and msg.seq == done.last_seq
+                and now_s <= done.until_s
+            ):
+                self._ack(
+                    client, done.result
+                )  # our ACK was lost: the client sent the last item again
+            else:
+                self.stats["mission_unexpected"] += 1
+            return
+        up.client = client  # answer where it now talks from
+        up.legacy = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_ITEM
+        if msg.seq < up.expected:
+            self.stats["mission_duplicates"] += 1
+            return
+        if msg.seq > up.expected:
+            self.stats["mission_out_of_order"] += 1
+            self._request(up, now_s)
+            return
+        item, result, reason = make_item(**mav_adapter.item_fields(msg))
+        if item is None:
+            self.upload = None
+            self._refuse(client, result, f"Mission item {msg.seq}: {_short(reason)}")
+            return
+        up.items.append(item)
+        up.tries = 0
+        if up.expected < up.count:
+            self._request(up, now_s)
+            return
+        self.upload = None
+        result, reason = self.autopilot.replace_mission(list(up.items))
+        self._finish(client, msg.seq, result, reason, now_s)
+
+    def _finish(
+        self, client: Client, last_seq: int, result: int, reason: str, now_s: float
+    ) -> None:
+        self._finished = _Finished(
+            key=client.key, last_seq=last_seq, result=result, until_s=now_s + REACK_S
+        )
+        if result == MISSION_ACCEPTED:
+            self.stats["missions_accepted"] += 1
+            self._ack(client, result)
+        else:
+            self._refuse(client, result, f"Mission refused: {_short(reason) or 'error'}")
+
+    def _request(self, up: _Upload, now_s: float) -> None:
+        cls = (
+            mavlink.MAVLink_mission_request_message
+            if up.legacy
+            else mavlink.MAVLink_mission_request_int_message
+        )
+        self._send(up.client, cls(up.client.system, up.client.component, up.expected, 0))
+        up.deadline_s = now_s + self.timeout_s
+
+    # -- download ------------------------------------------------------------------
+    def _on_request_list(self, msg, client: Client, now_s: float) -> None:
+        mission_type = msg.mission_type
+        if mission_type == MISSION_TYPE_MISSION:
+            items = list(self.autopilot.mission_items())
+            self._downloads[client.key] = _Download(
+                items=items, idle_until_s=now_s + DOWNLOAD_IDLE_S
+            )
+            count = len(items)
+        elif mission_type in EMPTY_TYPES:
+            count = 0
+        else:
+            self._refuse(
+                client,
+                MISSION_UNSUPPORTED,
+                f"Mission download of type {mission_type} is not supported",
+                mission_type,
+            )
+            return
+        self._send(
+            client,
+            mavlink.MAVLink_mission_count_message(
+                client.system, client.component, count, mission_type
+            ),
+        )
+
+    def _on_request(self, msg, client: Client, now_s: float) -> None:
+        legacy = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_REQUEST
+        if msg.mission_type != MISSION_TYPE_MISSION:
+            self.stats["mission_bad_requests"] += 1
+            self._ack(client, MISSION_INVALID_SEQUENCE, msg.mission_type)
+            return
+        download = self._downloads.get(client.key)
+        if download is not None:
+            download.idle_until_s = now_s + DOWNLOAD_IDLE_S
+            items = download.items
+        else:
+            items = list(self.autopilot.mission_items())
+        if not 0 <= msg.seq < len(items):
+            self.stats["mission_bad_requests"] += 1
+            self._ack(client, MISSION_INVALID_SEQUENCE)
+            return
+        self._send(
+            client,
+            mav_adapter.item_message(
+                items[msg.seq], client.system, client.component, legacy=legacy
+            ),
+        )
+
+    def _on_ack(self, msg, client: Client, now_s: float) -> None:
+        if self.upload is not None and self.upload.client.key == client.key:
+            self.upload = None  # the client gave up or cancelled
+            self.stats["mission_cancelled_by_client"] += 1
+        self._downloads.pop(client.key, None)
+
+    # -- clear and current ---------------------------------------------------------
+    def _on_clear_all(self, msg, client: Client, now_s: float) -> None:
+        mission_type = msg.mission_type
+        if mission_type in EMPTY_TYPES:
+            self._ack(client, MISSION_ACCEPTED, mission_type)
+            return
+        if mission_type not in (MISSION_TYPE_MISSION, MISSION_TYPE_ALL):
+            self._refuse(
+                client,
+                MISSION_UNSUPPORTED,
+                f"Mission clear of type {mission_type} is not supported",
+                mission_type,
+            )
+            return
+        result, reason = self.autopilot.clear_mission()
+        if result == MISSION_ACCEPTED:
+            self._ack(client, result, mission_type)
+        else:
+            self._refuse(
+                client, result, f"Mission clear refused: {reason or 'error'}", mission_type
+            )
+
+    def _on_set_current(self, msg, client: Client, now_s: float) -> None:
+        if not self.autopilot.set_current(msg.seq):
+            self.stats["mission_rejected"] += 1
+            self._say(f"Mission item {msg.seq} cannot be made current", MAV_SEVERITY_WARNING)
+        status = self.autopilot.status()  # the answer is MISSION_CURRENT, as it now is
+        self._broadcast(mav_adapter.mission_current(status.mission_seq, status))
+
+    # -- answers -------------------------------------------------------------------
+    def _ack(self, client: Client, result: int, mission_type: int = MISSION_TYPE_MISSION) -> None:
+        self._send(
+            client,
+            mavlink.MAVLink_mission_ack_message(
+                client.system, client.component, result, mission_type
+            ),
+        )
+
+    def _refuse(
+        self, client: Client, result: int, text: str, mission_type: int = MISSION_TYPE_MISSION
+    ) -> None:
+        self.stats["mission_rejected"] += 1
+        self._ack(client, result, mission_type)
+        self._say(text, MAV_SEVERITY_WARNING)
+
+
+def _short(reason: str) -> str:
+    return reason.removeprefix("<mission>: ")
