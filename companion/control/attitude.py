@@ -31,7 +31,7 @@ import numpy as np
 from companion.control.design import augment_integral, bryson, dlqr
 from companion.control.mixer import Mixer, MixResult
 from companion.control.observer import StackedObserver
-from companion.model import VehicleModel, hover_channels
+from companion.model import Channel, VehicleModel, hover_channels
 
 TILT_LIMIT_RAD = math.radians(30.0)  # 3.2.2: the report limits roll and pitch to +-30 deg
 
@@ -63,7 +63,11 @@ class HoverWeights:
     integral_max: tuple[float, float, float, float] = (*_rad(20.0, 20.0, 60.0), 1.0)
     rotor_max_rad_s: tuple[float, float, float, float] = (300.0, 300.0, 1000.0, 400.0)
     pulse_dev_max_ms: tuple[float, float, float, float] = (0.2, 0.2, 0.25, 0.2)
-    observer_settle_s: float = 0.15  # (7.4) settling time of the observer error
+    # (7.4) settling time of the observer error per channel: fast where the sensors give
+    # angle and rate (only Dw is estimated), slower for altitude, where the climb rate and
+    # Dw come from a noisy altitude alone (sonar 1 cm, barometer 0.5 m) and a fast
+    # observer would turn that noise into thrust.
+    observer_settle_s: tuple[float, float, float, float] = (0.15, 0.15, 0.15, 0.6)
 
     def __post_init__(self) -> None:
         for name in ("output_max", "rate_max", "integral_max", "rotor_max_rad_s"):
@@ -73,8 +77,10 @@ class HoverWeights:
         if len(self.pulse_dev_max_ms) != 4 or not all(0 < v < 1.1 for v in self.pulse_dev_max_ms):
             raise ValueError(f"pulse_dev_max_ms must be four values in (0, 1.1): "
                              f"{self.pulse_dev_max_ms}")  # fmt: skip
-        if not 0 < self.observer_settle_s < 10:
-            raise ValueError(f"observer_settle_s must be in (0, 10), got {self.observer_settle_s}")
+        if len(self.observer_settle_s) != 4 or not all(0 < v < 10 for v in self.observer_settle_s):
+            raise ValueError(
+                f"observer_settle_s must be four values in (0, 10) s: {self.observer_settle_s}"
+            )
 
 
 MOTORS_PER_CHANNEL = (2, 2, 4, 4)
@@ -169,6 +175,11 @@ class HoverController:
         if rotors_stopped:
             self.observer.x[11] = -4.0 * self.model.hover_rotor_rad_s
 
+    @property
+    def altitude_estimate_m(self) -> float:
+        """The observer's altitude (m, up)."""
+        return float(self.observer.x[9])
+
     def update(
         self,
         *,
@@ -179,13 +190,15 @@ class HoverController:
         alt_ref_m: float,
         climb_ref_mps: float = 0.0,
         yaw_rate_ref_rad_s: float = 0.0,
+        integrate: bool = True,
     ) -> MixResult:
         """One control period.
 
         euler_rad: estimated roll, pitch, yaw; rates_rad_s: body rates p, q, r;
         alt_m: altitude (up) or NaN when no measurement this period (then the observer's
         prediction is used); references: roll, pitch (limited to +-30 deg), yaw, altitude,
-        climb rate (m/s, up) and yaw rate (rad/s) of a moving reference."""
+        climb rate (m/s, up) and yaw rate (rad/s) of a moving reference. integrate=False
+        holds the integrals (on the ground, where the vehicle cannot respond)."""
         roll, pitch, yaw = euler_rad
         d_roll, d_pitch, d_yaw = euler_rates(roll, pitch, rates_rad_s)
         y = np.array([roll, d_roll, pitch, d_pitch, yaw, d_yaw, alt_m])
@@ -218,9 +231,7 @@ class HoverController:
         thrust_n = (self.model.weight_n + self._k_thrust * u[3]) / max(tilt, 0.5)  # (3.9)
         torque = (self._k_torque[0] * u[0], self._k_torque[1] * u[1], self._k_torque[2] * u[2])
         self.thrust_cmd_n, self.torque_cmd_nm = thrust_n, torque
-        mix = self.mixer.mix(
-            max(thrust_n, 0.0), torque, keep_thrust_n=self.model.weight_n / max(tilt, 0.5)
-        )
+        mix = self.mixer.mix(max(thrust_n, 0.0), torque)
         # What the motors were given, back in the channels' units.
         u_done = (
             mix.torque_nm[0] / self._k_torque[0],
@@ -228,7 +239,7 @@ class HoverController:
             mix.torque_nm[2] / self._k_torque[2],
             (mix.thrust_n * max(tilt, 0.5) - self.model.weight_n) / self._k_thrust,
         )
-        for i, g in enumerate(self.gains):
+        for i, g in enumerate(self.gains if integrate else ()):
             step = self.ts_s * errors[i][0]  # (18.3)
             excess = u[i] - u_done[i]
             if abs(excess) > 1e-6 * g.u_max and excess * (-g.k_i * step) > 0:
@@ -239,3 +250,54 @@ class HoverController:
         st.last_u = u_done  # type: ignore[assignment]
         self.observer.predict(np.array(u_done))
         return mix
+
+
+def closed_loop_matrix(
+    gains: ChannelGains, observer_gain: np.ndarray, design: Channel, plant: Channel
+) -> np.ndarray:
+    """One channel's closed loop, controller and observer designed on `design`, flying
+    `plant` (a different vehicle model), linear about hover. State (x, x-, z): the plant,
+    the observer's prediction and the integral. Its eigenvalues inside the unit circle
+    mean the loop is stable on that plant."""
+    n = design.n
+    eye = np.eye(n)
+    c = design.c_measured
+    mask = np.zeros((n, n))  # states fed back from the sensors rather than the observer
+    for i in design.measured:
+        mask[i, i] = 1.0
+    if design.name == "altitude":
+        mask[1, 1] = 0.0  # the climb rate comes from the observer
+    lc = observer_gain @ c
+    k_p = np.array(gains.k_p)[None, :]
+    # x^ = (I - L C) x- + L C x ;  x_fb = S x + (I - S) x^ ;  u = -K_p x_fb - K_I z
+    xhat_x, xhat_pred = lc, eye - lc
+    fb_x = mask + (eye - mask) @ xhat_x
+    fb_pred = (eye - mask) @ xhat_pred
+    u_x, u_pred, u_z = -k_p @ fb_x, -k_p @ fb_pred, -gains.k_i * np.ones((1, 1))
+    track = np.zeros((1, n))
+    track[0, design.tracked] = design.ts_s
+    top = np.hstack([plant.phi + plant.gamma @ u_x, plant.gamma @ u_pred, plant.gamma @ u_z])
+    mid = np.hstack(
+        [
+            design.phi @ xhat_x + design.gamma @ u_x,
+            design.phi @ xhat_pred + design.gamma @ u_pred,
+            design.gamma @ u_z,
+        ]
+    )
+    bottom = np.hstack([track, np.zeros((1, n)), np.eye(1)])
+    return np.vstack([top, mid, bottom])
+
+
+def closed_loop_poles(controller: HoverController, plant_model: VehicleModel) -> np.ndarray:
+    """Eigenvalues of the four channels' closed loops (controller as designed, flying a
+    vehicle whose parameters are `plant_model`), shape (4, 7)."""
+    design = hover_channels(controller.model, controller.ts_s)
+    plant = hover_channels(plant_model, controller.ts_s)
+    return np.array(
+        [
+            np.linalg.eigvals(closed_loop_matrix(g, lg, d, p))
+            for g, lg, d, p in zip(
+                controller.gains, controller.observer.channel_gains, design, plant, strict=True
+            )
+        ]
+    )

@@ -27,6 +27,9 @@ from companion.control.xy import XyController, XyWeights, tilt_from_accel
 from companion.model import VehicleModel
 
 TRAVEL_YAW_MIN_LEG_M = 2.0  # shorter legs keep the heading they have ("travel" mode)
+# Below this altitude the vehicle may be standing on the ground, where it cannot follow
+# its set-points: the integrators hold still (no windup before take-off or after landing).
+INTEGRATE_ABOVE_M = 0.3
 
 
 class AttitudeLike(Protocol):
@@ -138,7 +141,11 @@ class FlightController:
             raise ValueError(f"attitude must be finite: {(roll, pitch, yaw, rates)!r}")
         pos_ne = (float(pos_ned_m[0]), float(pos_ned_m[1]))
         vel_ne = (float(vel_ned_mps[0]), float(vel_ned_mps[1]))
-        alt = -float(pos_ned_m[2])
+        alt_measured = -float(pos_ned_m[2])
+        # Between altitude measurements the guidance uses the observer's altitude (which
+        # starts at 0: the vehicle starts on the ground).
+        alt = alt_measured if math.isfinite(alt_measured) else self.hover.altitude_estimate_m
+        integrate = alt > INTEGRATE_ABOVE_M
         if setpoint != self._setpoint:
             self._start(setpoint, pos_ne, yaw)
         if self._path is None and not isinstance(setpoint, AttitudeSetpoint):
@@ -154,7 +161,12 @@ class FlightController:
             if nav_ok:
                 pp = self._path.update(pos_ne, alt)
                 a_n, a_e = self.xy.update(
-                    pos_ne, vel_ne, pp.pos_ne_m, pp.vel_ne_mps, pp.accel_ne_mps2
+                    pos_ne,
+                    vel_ne,
+                    pp.pos_ne_m,
+                    pp.vel_ne_mps,
+                    pp.accel_ne_mps2,
+                    integrate=integrate,
                 )
                 limited = self.xy.limited
                 roll_ref, pitch_ref = tilt_from_accel(a_n, a_e, yaw)  # (3.10), (3.11)
@@ -179,11 +191,12 @@ class FlightController:
         mix = self.hover.update(
             euler_rad=(roll, pitch, yaw),
             rates_rad_s=rates,
-            alt_m=alt,
+            alt_m=alt_measured,
             euler_ref_rad=euler_ref,
             alt_ref_m=alt_ref,
             climb_ref_mps=climb_ref,
             yaw_rate_ref_rad_s=yaw_rate_ref,
+            integrate=integrate,
         )
         self.status = ControlStatus(
             mode=(

@@ -176,8 +176,10 @@ class AltitudeReference:
             lead = h - alt_m
             if lead > lim.leash_m:
                 v_target = min(v_target, 0.0)
+                self.climb_ref_mps = min(self.climb_ref_mps, 0.0)  # stop at once
             elif lead < -lim.leash_m:
                 v_target = max(v_target, 0.0)
+                self.climb_ref_mps = max(self.climb_ref_mps, 0.0)
         dv_max = lim.accel_mps2 * self.ts_s
         v = self.climb_ref_mps + _clip(v_target - self.climb_ref_mps, -dv_max, dv_max)
         h_next = h + v * self.ts_s

@@ -24,22 +24,28 @@ from companion.model import Channel
 
 class StackedObserver:
     """Observer of several channels at once. `y` is the concatenation of every channel's
-    measured states (Channel.measured), in channel order; `wrap` lists indices of `y`
+    measured states (Channel.measured), in channel order; `settle_s` gives each channel's
+    observer settling time (7.4); `wrap` lists indices of `y`
     that are angles (innovations wrapped to [-pi, pi], the estimate kept there too)."""
 
     def __init__(
-        self, *, channels: Sequence[Channel], settle_s: float, wrap: Sequence[int] = ()
+        self,
+        *,
+        channels: Sequence[Channel],
+        settle_s: Sequence[float],
+        wrap: Sequence[int] = (),
     ) -> None:
-        if not channels:
-            raise ValueError("need at least one channel")
+        if not channels or len(settle_s) != len(channels):
+            raise ValueError(f"need one settling time per channel, got {settle_s!r}")
         ts_s = channels[0].ts_s
         gains = []
-        for c in channels:
-            poles = butterworth_poles(c.n, settle_s)
+        for c, settle in zip(channels, settle_s, strict=True):
+            poles = butterworth_poles(c.n, settle)
             gains.append(observer_gain(c.phi, c.c_measured, poles, ts_s))
         self.phi = block_diag(*(c.phi for c in channels))
         self.gamma = block_diag(*(c.gamma for c in channels))
         self.c = block_diag(*(c.c_measured for c in channels))
+        self.channel_gains = tuple(gains)  # L of each channel
         self.gain = block_diag(*gains)
         self.error_poles = np.linalg.eigvals(self.phi - self.gain @ self.c @ self.phi)
         self.n = self.phi.shape[0]

@@ -111,8 +111,11 @@ class XyController:
         ref_pos_ne_m: tuple[float, float],
         ref_vel_ne_mps: tuple[float, float] = (0.0, 0.0),
         ref_accel_ne_mps2: tuple[float, float] = (0.0, 0.0),
+        *,
+        integrate: bool = True,
     ) -> tuple[float, float]:
-        """Desired horizontal acceleration (north, east) in m/s^2, magnitude limited."""
+        """Desired horizontal acceleration (north, east) in m/s^2, magnitude limited.
+        integrate=False holds the integrals (on the ground)."""
         accel = []
         errors = []
         for i in (0, 1):
@@ -126,7 +129,7 @@ class XyController:
         limit = self.accel_limit_mps2
         self.limited = norm > limit
         scale = limit / norm if self.limited else 1.0
-        for i in (0, 1):
+        for i in (0, 1) if integrate else ():
             k_int = self.gains[i][2]
             step = self.ts_s * errors[i]  # (18.3)
             # Anti-windup: while limited, do not integrate towards more of the same.
