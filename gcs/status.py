@@ -133,7 +133,11 @@ def status_json(status: Status) -> str:
 
 
 def _f(value: float | None, fmt: str, unit: str = "") -> str:
-    return "-" if value is None else f"{value:{fmt}}{unit}"
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        value = value + 0.0 if abs(value) >= 0.05 else 0.0  # no "-0.0"
+    return f"{value:{fmt}}{unit}"
 
 
 def status_text(status: Status) -> str:

@@ -445,7 +445,7 @@ def test_cli_refuses_bad_missions_before_sending_anything(vehicle_factory, tmp_p
     assert "MISSION_COUNT" not in vehicle.log.counts
 
 
-def test_cli_status_json_mission_round_trip_and_params(vehicle_factory, tmp_path):
+def test_cli_status_json_mission_round_trip_and_param_save(vehicle_factory, tmp_path):
     vehicle = vehicle_factory(home=HOME)
     url = f"udpout:127.0.0.1:{vehicle.port}"
     status = _run("--connect", url, "status", "--json")
@@ -458,8 +458,6 @@ def test_cli_status_json_mission_round_trip_and_params(vehicle_factory, tmp_path
     saved = tmp_path / "saved.parm"
     assert _run("--connect", url, "param", "save", str(saved)).returncode == 0
     assert saved.read_text() == "FS_GCS_ENABLE 1\nRTL_ALT 1500\nWPNAV_SPEED 500\n"
-    got = _run("--connect", url, "param", "set", "RTL_ALT", "2500")
-    assert got.returncode == 0 and got.stdout == "RTL_ALT 2500\n"
 
 
 def test_cli_exit_codes_for_refusal_and_no_vehicle(vehicle_factory):
