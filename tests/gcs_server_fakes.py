@@ -227,6 +227,21 @@ class GroundStation:
                 raise AssertionError(f"no {kind} within {timeout_s} s; unread: {seen}")
             self._step(0.005)
 
+    def expect_any(self, kinds: tuple[str, ...], *, timeout_s: float = 2.0):
+        """The first unread message of any of `kinds`, marked read."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            for i, msg in enumerate(self._unread):
+                if msg.get_type() in kinds:
+                    del self._unread[i]
+                    return msg
+            if time.monotonic() > deadline:
+                raise AssertionError(f"none of {kinds} within {timeout_s} s")
+            self._step(0.005)
+
+    def received_types(self) -> list[str]:
+        return [m.get_type() for m in self.received]
+
     def forget(self) -> None:
         """Drop everything unread (telemetry before the part a test looks at)."""
         self.pump()
