@@ -577,6 +577,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         print(f"quad-gcs: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as error:  # the link's socket or serial port failed
+        print(f"quad-gcs: link failed: {error}", file=sys.stderr)
+        return EXIT_NO_VEHICLE
+    except KeyboardInterrupt:
+        print("quad-gcs: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
