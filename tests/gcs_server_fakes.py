@@ -5,8 +5,8 @@ and records every call; its `replace_mission` runs the real `companion.mission.c
 so that result codes are the vehicle's. The ground station is a raw UDP socket with
 pymavlink's encoder and parser on 127.0.0.1; it pumps the server (single-threaded, as
 the companion's loop does) while it waits for an answer, with a timeout on every wait.
-The server's clock is `Clock`: wall time plus an offset the tests advance to make
-timeouts and stream intervals pass without sleeping.
+The server's clock is `Clock`, which only the tests move: timeouts and stream intervals
+pass without sleeping, whatever the machine's load.
 """
 
 from __future__ import annotations
@@ -133,16 +133,17 @@ class FakeAutopilot:
 
 
 class Clock:
-    """The server's wall clock: real time plus what the test skipped ahead."""
+    """The server's wall clock for tests: it moves only when the test advances it, so
+    that stream intervals, pacing and protocol timeouts do not depend on machine load."""
 
     def __init__(self) -> None:
-        self.offset_s = 0.0
+        self.now_s = time.monotonic()
 
     def __call__(self) -> float:
-        return time.monotonic() + self.offset_s
+        return self.now_s
 
     def advance(self, dt_s: float) -> None:
-        self.offset_s += dt_s
+        self.now_s += dt_s
 
 
 class GroundStation:
@@ -246,6 +247,10 @@ class GroundStation:
         """Drop everything unread (telemetry before the part a test looks at)."""
         self.pump()
         self._unread.clear()
+
+    def take_unread(self) -> list[mavlink.MAVLink_message]:
+        out, self._unread = self._unread, []
+        return out
 
     def unread(self, kind: str) -> list[mavlink.MAVLink_message]:
         return [m for m in self._unread if m.get_type() == kind]

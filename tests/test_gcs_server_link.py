@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import random
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -88,30 +89,26 @@ def test_telemetry_is_scaled_once_from_vehicle_status(rig):
     assert abs(home.x) < 0.2 and abs(home.y) < 0.2 and abs(home.z) < 0.01
 
 
-def test_default_rates_follow_the_stream_table(rig):
-    ap, server, gs, clock = rig
-    hello(gs)
+def counts_over(server, gs, clock, seconds: float) -> dict[str, int]:
+    """How many of each message the server sends in `seconds` of 10 ms ticks."""
     gs.forget()
-    for _ in range(200):  # 2 s of server time in 10 ms ticks
-        clock.advance(0.01)
-        server.tick(clock())
-    gs.pump()
-    counts = {
-        kind: len(gs.unread(kind))
-        for kind in ("ATTITUDE", "GLOBAL_POSITION_INT", "HEARTBEAT", "SYS_STATUS")
-    }
-    assert 19 <= counts["ATTITUDE"] <= 22
-    assert 9 <= counts["GLOBAL_POSITION_INT"] <= 12
-    assert 2 <= counts["HEARTBEAT"] <= 3 and 2 <= counts["SYS_STATUS"] <= 3
-
-
-def count_over(server, gs, clock, kind: str, seconds: float) -> int:
-    gs.forget()
+    clock.advance(0.0005)  # off the due instants, so rounding cannot move a send
     for _ in range(round(seconds / 0.01)):
         clock.advance(0.01)
         server.tick(clock())
     gs.pump()
-    return len(gs.unread(kind))
+    return dict(Counter(m.get_type() for m in gs.take_unread()))
+
+
+def test_default_rates_follow_the_stream_table(rig):
+    ap, server, gs, clock = rig
+    hello(gs)
+    counts = counts_over(server, gs, clock, 2.0)
+    assert counts["ATTITUDE"] == 20 and counts["ATTITUDE_QUATERNION"] == 20
+    assert counts["GLOBAL_POSITION_INT"] == 10 and counts["LOCAL_POSITION_NED"] == 10
+    assert counts["GPS_RAW_INT"] == 4 and counts["VFR_HUD"] == 4
+    assert counts["HEARTBEAT"] == 2 and counts["SYS_STATUS"] == 2
+    assert counts["BATTERY_STATUS"] == 2 and counts["EXTENDED_SYS_STATE"] == 2
 
 
 def test_set_message_interval_changes_disables_and_restores_a_stream(rig):
@@ -119,12 +116,11 @@ def test_set_message_interval_changes_disables_and_restores_a_stream(rig):
     hello(gs)
     att = M.MAVLINK_MSG_ID_ATTITUDE
     assert gs.command_long(511, att, 500_000).result == 0  # 2 Hz
-    assert 3 <= count_over(server, gs, clock, "ATTITUDE", 2.0) <= 5
+    assert counts_over(server, gs, clock, 2.0)["ATTITUDE"] == 4
     assert gs.command_long(511, att, -1).result == 0
-    assert count_over(server, gs, clock, "ATTITUDE", 1.0) == 0
+    assert "ATTITUDE" not in counts_over(server, gs, clock, 1.0)
     assert gs.command_long(511, att, 0).result == 0  # default: 10 Hz
-    assert 9 <= count_over(server, gs, clock, "ATTITUDE", 1.0) <= 11
-    msg = None
+    assert counts_over(server, gs, clock, 1.0)["ATTITUDE"] == 10
     gs.send(M.MAVLink_command_long_message(1, 1, 510, 0, att, 0, 0, 0, 0, 0, 0))
     msg = gs.expect("MESSAGE_INTERVAL")
     assert (msg.message_id, msg.interval_us) == (att, 100_000)

@@ -157,9 +157,11 @@ def test_request_list_streams_every_value_with_index_and_count_paced(rig):
     store, server, gs, clock = rig
     gs.send(M.MAVLink_param_request_list_message(1, 1))
     gs.expect("PARAM_VALUE")
-    gs.pump(0.01)
-    first = len(gs.unread("PARAM_VALUE")) + 1
-    assert first <= 20 + 3  # one burst (plus what a few ms of pacing allows), not all 43
+    gs.pump(0.02)
+    assert len(gs.unread("PARAM_VALUE")) + 1 == 20  # one burst, not all 43 at once
+    clock.advance(0.0501)  # 200 Hz: 10 more
+    gs.pump()
+    assert len(gs.unread("PARAM_VALUE")) + 1 == 30
     for _ in range(30):
         clock.advance(0.01)
         gs.pump()
