@@ -79,6 +79,8 @@ class Trace:
     euler_rad: list[tuple] = field(default_factory=list)
     waypoint_index: list[int] = field(default_factory=list)
     done: list[bool] = field(default_factory=list)
+    landed: list[bool] = field(default_factory=list)
+    thrust_cmd_n: list[float] = field(default_factory=list)
     hard_landings: int = 0
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -89,6 +91,8 @@ class Trace:
             "euler": np.array(self.euler_rad),
             "index": np.array(self.waypoint_index),
             "done": np.array(self.done),
+            "landed": np.array(self.landed),
+            "thrust_cmd": np.array(self.thrust_cmd_n),
         }
 
 
@@ -194,6 +198,8 @@ def closed_loop(
             trace.euler_rad.append(tr.euler_rad)
             trace.waypoint_index.append(fc.status.waypoint_index)
             trace.done.append(fc.status.done)
+            trace.landed.append(fc.status.landed)
+            trace.thrust_cmd_n.append(fc.status.thrust_cmd_n)
         sample = veh.step(tuple(pulse))
     trace.hard_landings = len(veh.hard_landings)
     return trace
@@ -297,7 +303,7 @@ def straight_leg(*, feedback: str = "truth", seed: int = 0, speed_mps: float = 5
         profile = "modern"
     elif feedback != "truth":
         raise ValueError(f"feedback must be 'truth' or 'gps_kf', got {feedback!r}")
-    duration = t_leg + LEG_LENGTH_M / speed_mps + 14.0
+    duration = t_leg + LEG_LENGTH_M / speed_mps + 10.0
     cfg = VehicleConfig(seed=seed, sensor_profile=profile, gps_profile=profile,
                         noise=feedback != "truth")  # fmt: skip
     tr = closed_loop(config=cfg, script=script, duration_s=duration, **kw).arrays()

@@ -99,16 +99,17 @@ class PathReference:
         if not self.done:
             lead = self._s - along
             to_go = max(self._length - self._s, 0.0)
-            v_target = min(
-                wp.speed_mps,
-                math.sqrt(2.0 * lim.decel_mps2 * to_go),  # stop at the waypoint
-                wp.speed_mps * _clip((lim.leash_m - lead) / (0.5 * lim.leash_m), 0.0, 1.0),
-            )
+            # speed profile: the leg's limit, and slow enough to stop at the waypoint
+            v_target = min(wp.speed_mps, math.sqrt(2.0 * lim.decel_mps2 * to_go))
             dv = _clip(
                 v_target - self._v, -2.0 * lim.decel_mps2 * self.ts_s, lim.accel_mps2 * self.ts_s
             )
+            # the leash acts at once: no further ahead of the vehicle than leash_m
+            v_leash = wp.speed_mps * _clip((lim.leash_m - lead) / (0.5 * lim.leash_m), 0.0, 1.0)
+            dv = min(dv, v_leash - self._v)
             self._v += dv
-            accel = dv / self.ts_s
+            # feedforward acceleration (a leash stop is a step, not fed forward in full)
+            accel = max(dv / self.ts_s, -2.0 * lim.decel_mps2)
             self._s += self._v * self.ts_s
             if self._s >= self._length:
                 self._s, self._v, accel = self._length, 0.0, 0.0
