@@ -10,7 +10,7 @@ from pathlib import Path
 from companion.attitude import ESTIMATORS
 from companion.gps_kf import RECEIVERS
 
-DEFAULT_ESTIMATOR = "ekf"  # the best on the simulator streams in bench/estimators.py
+DEFAULT_ESTIMATOR = "cf1"  # the best tilt in flight (companion/pipeline.py)
 
 
 class _Parser(argparse.ArgumentParser):

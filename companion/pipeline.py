@@ -17,6 +17,7 @@ from companion.attitude import make_estimator
 from companion.autopilot import FlightAutopilot, NavState, Target
 from companion.control import FlightController
 from companion.control.setpoints import PositionSetpoint
+from companion.control.xy import XyWeights
 from companion.gps_kf import RECEIVERS, GpsKalmanFilter, GpsKfParams
 from companion.model import VehicleModel
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
@@ -33,9 +34,40 @@ SPOOL_START_MS, SPOOL_END_MS, SPOOL_S = 1.5, 1.85, 1.5
 LIFTOFF_M = 0.25
 
 
+# The horizontal loop is as stiff as the position estimate allows: with the report's
+# receiver (12 m per fix, about 4 m after the filter) a 0.5 m position weight would chase
+# the filter's wander with 30 degree tilts, so the seed profile's table is softer.
+XY_WEIGHTS = {
+    "modern": XyWeights(),
+    "seed": XyWeights(
+        position_max_m=3.0,
+        velocity_max_mps=1.5,
+        integral_max_m_s=10.0,
+        accel_max_mps2=1.0,
+        tilt_limit_rad=math.radians(15.0),
+    ),
+}
+
+
+# Flight settings of each estimator (the report's defaults are for a vehicle on a bench).
+# In flight this vehicle's accelerometer sees little of the tilt while it accelerates
+# (thrust along body z, the horizontal specific force is only drag), so with the gyro
+# bias calibrated at rest (19.2) every filter should lean on the gyro for tens of
+# seconds. Tilt RMSE on the seed sensors, 60 s survey of bench/flights.py (seed 0,
+# truth-flown), report defaults -> these: cf1 5.26 -> 1.36 deg, cf2 5.87 -> 1.41,
+# kinematic_kf 5.76 -> 1.61, static_kf 5.75 -> 3.64, ekf 5.4 -> 3.20.
+FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {
+    "cf1": {"tau_s": 20.0},
+    "cf2": {"kp": 0.05, "ki": 0.001},
+    "kinematic_kf": {"accel_var": (0.1, 0.1, 0.1), "tilt_noise_var_per_s": 2e-7},
+    "static_kf": {"angle_var": (0.27, 0.27, 1e-3), "angle_psd": 1e-7},
+    "ekf": {"accel_var": 0.02},
+}
+
+
 @dataclass
 class PipelineConfig:
-    estimator: str = "ekf"
+    estimator: str = "cf1"
     gps_profile: str = "seed"
     control_period_s: float = 0.02  # Ts of the report
     estimator_params: dict | None = None
@@ -46,14 +78,19 @@ class Pipeline:
     def __init__(self, config: PipelineConfig | None = None, *, autopilot: FlightAutopilot):
         self.config = config = config or PipelineConfig()
         self.model = VehicleModel()
-        est_params = dict(config.estimator_params or {})
+        est_params = {**FLIGHT_ESTIMATOR_PARAMS.get(config.estimator, {}),
+                      **(config.estimator_params or {})}  # fmt: skip
         if config.declination_deg:
             est_params.setdefault("declination_rad", math.radians(config.declination_deg))
         self.estimator = make_estimator(config.estimator, **est_params)
         kf_params = GpsKfParams(receiver=RECEIVERS[config.gps_profile],
                                 sonar_offset_m=SONAR_HEIGHT_LANDED_M)  # fmt: skip
         self.kf = GpsKalmanFilter(params=kf_params)
-        self.controller = FlightController(model=self.model, ts_s=config.control_period_s)
+        self.controller = FlightController(
+            model=self.model,
+            ts_s=config.control_period_s,
+            xy_weights=XY_WEIGHTS[config.gps_profile],
+        )
         self.autopilot = autopilot
         self.pulse_ms: tuple[float, ...] | None = None
         self.time_us: int | None = None

@@ -37,7 +37,7 @@ PRESENT = GYRO | ACCEL | MAG | BARO | GPS | AHRS | PREARM
 class ServiceConfig:
     sim_url: str = "udpout:127.0.0.1:4560"
     gcs_urls: list[str] = field(default_factory=lambda: ["udpout:127.0.0.1:14550"])
-    estimator: str = "ekf"
+    estimator: str = "cf1"
     gps_profile: str = "seed"
     params_file: Path | None = None
     vehicle_id: str = "1"
