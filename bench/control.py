@@ -276,7 +276,9 @@ LEG_COURSE_DEG = 30.0
 LEG_LENGTH_M = 100.0
 
 
-def straight_leg(*, feedback: str = "truth", seed: int = 0, speed_mps: float = 5.0) -> dict:
+def straight_leg(
+    *, feedback: str = "truth", seed: int = 0, speed_mps: float = 5.0, imu_hz: float = 250.0
+) -> dict:
     """Take off to 10 m, then the leg from (0, 0) 100 m towards 30 deg east of north at
     speed_mps. feedback "truth", or "gps_kf": modern IMU and GPS with companion.gps_kf
     (attitude truth). Cross-track error of the true position from the line while flying
@@ -305,7 +307,7 @@ def straight_leg(*, feedback: str = "truth", seed: int = 0, speed_mps: float = 5
         raise ValueError(f"feedback must be 'truth' or 'gps_kf', got {feedback!r}")
     duration = t_leg + LEG_LENGTH_M / speed_mps + 10.0
     cfg = VehicleConfig(seed=seed, sensor_profile=profile, gps_profile=profile,
-                        noise=feedback != "truth")  # fmt: skip
+                        noise=feedback != "truth", imu_hz=imu_hz)  # fmt: skip
     tr = closed_loop(config=cfg, script=script, duration_s=duration, **kw).arrays()
     on_leg = (tr["t"] >= t_leg) & (tr["index"] == 1) & ~tr["done"]
     p = tr["pos"][on_leg]

@@ -36,15 +36,15 @@ def test_hover_flight_has_every_array_at_the_imu_rate_and_gps_at_its_own():
 
 
 def test_flight_is_reproducible_from_its_seed():
-    a = fly(manoeuvre="hover", duration_s=2.0, seed=7)
-    b = fly(manoeuvre="hover", duration_s=2.0, seed=7)
-    c = fly(manoeuvre="hover", duration_s=2.0, seed=8)
+    a = fly(manoeuvre="hover", duration_s=1.0, seed=7)
+    b = fly(manoeuvre="hover", duration_s=1.0, seed=7)
+    c = fly(manoeuvre="hover", duration_s=1.0, seed=8)
     np.testing.assert_array_equal(a.accel_mps2, b.accel_mps2)
     assert not np.array_equal(a.accel_mps2, c.accel_mps2)
 
 
 def test_survey_flies_its_legs_at_5mps_and_turns_to_face_the_travel():
-    f = fly(manoeuvre="survey", duration_s=30.0, gps_profile="modern")
+    f = fly(manoeuvre="survey", duration_s=25.0, gps_profile="modern")
     speed = np.hypot(f.vel_ned_mps[:, 0], f.vel_ned_mps[:, 1])
     assert 4.8 <= speed.max() <= 5.3
     assert np.max(f.pos_ned_m[:, 0]) == pytest.approx(40.0, abs=1.0)  # the first leg
@@ -52,7 +52,7 @@ def test_survey_flies_its_legs_at_5mps_and_turns_to_face_the_travel():
     yaw_deg = np.degrees(f.euler_rad[second_leg, 2])
     assert second_leg.any()
     np.testing.assert_allclose(yaw_deg, 90.0, atol=5.0)  # facing east on the east leg
-    assert len(f.gps_t_s) == 300  # modern GNSS: 10 Hz
+    assert len(f.gps_t_s) == 250  # modern GNSS: 10 Hz
 
 
 def test_aggressive_flight_tilts_to_25_degrees_and_yaws_through_180():

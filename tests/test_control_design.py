@@ -311,3 +311,34 @@ def test_flight_controller_returns_four_pulses_in_range_and_rejects_bad_attitude
         fc.update(Att(roll_rad=math.nan), (0.0, 0.0, -10.0), (0.0, 0.0, 0.0), sp)
     with pytest.raises(ValueError, match="ts_s"):
         FlightController(ts_s=0.5)
+
+
+def hover_step(hc: HoverController, roll: float, roll_ref: float):
+    return hc.update(
+        euler_rad=(roll, 0.0, 0.0),
+        rates_rad_s=(0.0, 0.0, 0.0),
+        alt_m=5.0,
+        euler_ref_rad=(roll_ref, 0.0, 0.0),
+        alt_ref_m=5.0,
+    )
+
+
+def test_hover_controller_limits_the_tilt_set_point_to_30_degrees():
+    hc = HoverController()
+    hover_step(hc, math.radians(30.0), math.radians(40.0))
+    assert hc.torque_cmd_nm[0] == pytest.approx(0.0, abs=1e-9)  # 30 deg is the set-point
+    hover_step(hc, math.radians(30.0), math.radians(-40.0))
+    assert hc.torque_cmd_nm[0] < 0.0
+
+
+def test_hover_integrators_stop_while_the_motors_saturate_and_run_otherwise():
+    hc = HoverController()
+    for _ in range(200):  # a 20 deg error the vehicle does not follow: saturated
+        mix = hover_step(hc, 0.0, math.radians(20.0))
+        assert mix.saturated
+    assert hc.state.integral[0] == 0.0
+    hc.reset()
+    for _ in range(50):  # a small error within the motors' range: integrated
+        mix = hover_step(hc, 0.0, math.radians(0.5))
+        assert not mix.saturated
+    assert hc.state.integral[0] == pytest.approx(-50 * 0.02 * math.radians(0.5))

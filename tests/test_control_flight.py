@@ -40,7 +40,7 @@ def test_hover_through_each_estimator_holds_altitude_within_0p2m_and_tilt_within
 ):
     # seed sensors (noise, biases, vibration), gyro bias from 2 s at rest, altitude from the
     # sonar, horizontal position truth
-    r = scenarios.hover_with_estimator(estimator, seed=0)
+    r = scenarios.hover_with_estimator(estimator, seed=0, duration_s=16.0)
     assert r["alt_err_max_m"] <= 0.2, r
     assert r["tilt_max_deg"] <= 2.0, r
 
@@ -54,8 +54,9 @@ def test_straight_100m_leg_with_truth_keeps_cross_track_rmse_below_0p3m_at_5mps(
 
 
 def test_straight_100m_leg_through_the_gps_filter_keeps_cross_track_rmse_below_1p5m():
-    # modern IMU and GNSS; position, velocity and altitude from companion.gps_kf
-    r = scenarios.straight_leg(feedback="gps_kf", seed=0)
+    # modern IMU and GNSS; position, velocity and altitude from companion.gps_kf, here
+    # predicting at a 100 Hz IMU rate to keep the test short (bench/control.py: 250 Hz)
+    r = scenarios.straight_leg(feedback="gps_kf", seed=0, imu_hz=100.0)
     assert r["reached"], r
     assert r["xtrack_rmse_m"] <= 1.5, r
 

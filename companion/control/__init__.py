@@ -26,7 +26,10 @@ Set-points (`companion.control.setpoints`):
   yaw_mode="travel")`: fly the legs in order, hold at the last.
 A set-point equal to the previous one continues; a different one starts from where the
 vehicle is. yaw_mode "travel" faces the direction of each leg, "hold" keeps yaw_rad (or
-the heading at the start).
+the heading at the start). A target altitude <= 0 lands: the descent slows to 0.4 m/s
+below 2 m and, once down, the thrust backs off (status.landed turns true); the companion
+then disarms. Below 0.3 m of altitude the integrators hold still (the vehicle may be on
+the ground, where it cannot follow its set-points).
 
 Inside, per period (all gains computed at construction from `companion.model`):
 guidance (`guidance`: path point, altitude and yaw references with their rate limits:
@@ -35,7 +38,7 @@ on 23.3/23.4 -> horizontal acceleration -> roll/pitch by inverting 3.10/3.11, ti
 limit 30 deg) -> `attitude` (DLQR with integral on roll, pitch, yaw, altitude (18.3),
 Bryson weights, observer with Butterworth poles for the rotor speeds and the climb rate,
 thrust / (cos roll cos pitch), anti-windup) -> `mixer` (thrust and torques -> rotor
-speeds -> pulses; roll/pitch before yaw before climb when saturated).
+speeds -> pulses; when saturated roll/pitch first, then thrust, then yaw).
 """
 
 from companion.control.attitude import HoverController, HoverWeights
