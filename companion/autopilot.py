@@ -81,6 +81,9 @@ PARAMS: dict[str, tuple[float, float, float, str]] = {
     "TKOFF_ALT_M": (10.0, 1.0, 120.0, "take-off altitude when a mission has none, m"),
     "DISARM_DELAY": (10.0, 0.0, 60.0, "auto-disarm after landing or idle on ground, s"),
     "MIS_MAX_ITEMS": (500, 1, 2000, "most mission items accepted"),
+    "COMPASS_OFS_X": (0.0, -2.0, 2.0, "magnetometer hard-iron offset x, gauss"),
+    "COMPASS_OFS_Y": (0.0, -2.0, 2.0, "magnetometer hard-iron offset y, gauss"),
+    "COMPASS_OFS_Z": (0.0, -2.0, 2.0, "magnetometer hard-iron offset z, gauss"),
 }
 
 

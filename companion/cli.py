@@ -99,6 +99,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="arm and fly the loaded mission at sensor time T s (repeatable runs)",
     )
     p.add_argument(
+        "--calibrate-mag",
+        type=Path,
+        default=None,
+        metavar="CSV",
+        help="fit the compass hard-iron offset to readings taken while the vehicle was turned "
+        "through many attitudes (quad-sim --mag-calibration writes them), store it in "
+        "--params FILE as COMPASS_OFS_X/Y/Z, and exit",
+    )
+    p.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -116,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.autostart is not None and args.mission is None:
         print("quad-companion: error: --autostart needs --mission", file=sys.stderr)
         return 2
+    if args.calibrate_mag is not None:
+        return _calibrate_mag(args.calibrate_mag, args.params)
     from companion.service import CompanionService, ServiceConfig
     from companion.telemetry import make_telemetry
 
@@ -160,6 +171,32 @@ def main(argv: list[str] | None = None) -> int:
         pl = service.pipeline
         print(f"quad-companion: stopped at t={pl.time_s:.2f}s after {service.samples} samples; "
               f"rejected {dict(pl.rejected) or 'none'}", flush=True)  # fmt: skip
+    return 0
+
+
+def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
+    import numpy as np
+
+    from companion.attitude.calibration import mag_hard_iron
+    from companion.autopilot import PARAMS
+    from companion.params import ParamStore
+
+    try:
+        mag = np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2)
+        fit = mag_hard_iron(mag)
+    except (OSError, ValueError) as exc:
+        print(f"quad-companion: error: {csv_path}: {exc}", file=sys.stderr)
+        return 2
+    x, y, z = fit.offset
+    print(f"quad-companion: hard-iron offset {x:.4f}, {y:.4f}, {z:.4f} gauss; field "
+          f"{fit.field_strength:.4f} gauss, fit residual {fit.rms_residual:.4f} gauss")  # fmt: skip
+    if params_path is not None:
+        store = ParamStore(path=params_path)
+        for name, value in (("COMPASS_OFS_X", x), ("COMPASS_OFS_Y", y), ("COMPASS_OFS_Z", z)):
+            default, lo, hi, text = PARAMS[name]
+            store.register(name, default=default, min=lo, max=hi, description=text)
+            store.set(name, value)
+        print(f"quad-companion: saved to {params_path}")
     return 0
 
 

@@ -26,6 +26,7 @@ GYRO_CAL_S = 2.0  # gyro bias from the first seconds at rest (19.2)
 CONVERGE_S = 3.0  # then let the estimator settle before allowing arming
 SONAR_HEIGHT_LANDED_M = 0.10  # the sonar's reading when the vehicle stands on the ground
 GPS_TIMEOUT_S = 2.5
+BARO_EVERY = 10  # IMU samples per barometer correction
 MAX_TILT_RAD = math.radians(60.0)
 # Take-off spool-up: equal pulses ramp up until lift-off, then the controllers take over.
 # On the ground the attitude loop would only wind up (the legs hold the vehicle level
@@ -113,6 +114,9 @@ class Pipeline:
         self.estimator_ok = False
         self.step_count = 0
         self.control_count = 0
+        self._accel_sum = [0.0, 0.0, 0.0]
+        self._accel_n = 0
+        self._baro_count = 0
         self.rejected: dict[str, int] = {}
 
     @property
@@ -162,7 +166,12 @@ class Pipeline:
         gyro = tuple(g - b for g, b in zip(imu.gyro_rad_s, self.gyro_bias, strict=True))
         # -- attitude
         torque = self.controller.status.torque_cmd_nm if self.controller.status else None
-        mag = imu.mag_gauss if all(math.isfinite(v) for v in imu.mag_gauss) else None
+        p = self.autopilot.p
+        mag = (
+            (imu.mag_gauss[0] - p["COMPASS_OFS_X"], imu.mag_gauss[1] - p["COMPASS_OFS_Y"],
+             imu.mag_gauss[2] - p["COMPASS_OFS_Z"])
+            if all(math.isfinite(v) for v in imu.mag_gauss) else None
+        )  # fmt: skip
         try:
             self.att = self.estimator.update(gyro, imu.accel_mps2, mag, dt_s=dt_s,
                                              motor_input=torque)  # fmt: skip
@@ -178,7 +187,17 @@ class Pipeline:
         )
         # -- position
         kf = self.kf
-        kf.predict(time_us=imu.time_us, quat_wxyz=att.quat_wxyz, accel_body_mps2=imu.accel_mps2)
+        # Predict at the control rate with the mean specific force over the interval,
+        # and always before a measurement: the same filter for a fifth of the cost.
+        acc = self._accel_sum
+        for k in range(3):
+            acc[k] += imu.accel_mps2[k]
+        self._accel_n += 1
+        due = imu.time_us >= self._next_control_us
+        if due or gps is not None or sonar is not None or self._accel_n >= BARO_EVERY:
+            mean = tuple(a / self._accel_n for a in acc)
+            kf.predict(time_us=imu.time_us, quat_wxyz=att.quat_wxyz, accel_body_mps2=mean)
+            self._accel_sum, self._accel_n = [0.0, 0.0, 0.0], 0
         if gps is not None:
             self.last_gps = gps
             if gps.fix_type >= 3:
@@ -193,7 +212,10 @@ class Pipeline:
         if sonar is not None:
             self.last_sonar = sonar
             kf.update_sonar(time_us=imu.time_us, range_m=sonar.range_m, quat_wxyz=att.quat_wxyz)
-        kf.update_baro(time_us=imu.time_us, baro_alt_m=imu.baro_alt_m)
+        self._baro_count += 1
+        if self._baro_count >= BARO_EVERY:  # 25 Hz at 250 Hz: as fast as a baro is worth
+            self._baro_count = 0
+            kf.update_baro(time_us=imu.time_us, baro_alt_m=imu.baro_alt_m)
         # -- control, at the control rate
         if imu.time_us >= self._next_control_us:
             period_us = round(self.config.control_period_s * 1e6)

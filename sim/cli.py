@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from pathlib import Path
 
 from sim.environment import WindConfig
 from sim.link import LinkConfig, SimLink
@@ -139,6 +140,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--duration", type=_positive, default=None, help="stop after S simulated seconds"
     )
+    p.add_argument(
+        "--mag-calibration",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write compass-calibration data (the vehicle turned by hand through 600 "
+        "attitudes) to FILE as CSV and exit",
+    )
     p.add_argument("--vehicle-id", default="1", help="vehicle id for Zenoh keys (default 1)")
     p.add_argument(
         "--zenoh-connect",
@@ -184,6 +193,12 @@ def main(argv: list[str] | None = None) -> int:
                 noise=not args.no_noise,
             )
         )
+        if args.mag_calibration is not None:
+            from sim.calibration import turn_by_hand, write_csv
+
+            write_csv(args.mag_calibration, turn_by_hand(vehicle.config))
+            print(f"quad-sim: compass calibration data written to {args.mag_calibration}")
+            return 0
         link_cfg = LinkConfig(
             bind=args.link,
             lockstep=args.speed is None,
