@@ -240,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"quad-sim: stopped at t={vehicle.time_s:.2f}s after {vehicle.step_count} steps; "
               f"hard landings {len(vehicle.hard_landings)}; rejected input: {rejected}",
               flush=True)  # fmt: skip
+        n, e, d = vehicle.truth.pos_ned_m
+        print(f"quad-sim: final true position NED {n!r} {e!r} {d!r} m", flush=True)
     return 0
 
 
