@@ -15,9 +15,10 @@ REQUEST_AUTOPILOT_CAPABILITIES 520 and GET_HOME_POSITION 410; a COMMAND_ACK for 
 COMMAND_LONG and COMMAND_INT (to the sender's system and component), with a STATUSTEXT
 giving the reason of every refusal; flight commands and SET_MODE go to the autopilot;
 the mission protocol (`companion.mission_protocol`) and the parameter protocol
-(`companion.param_protocol`); TIMESYNC requests. Autopilot events become STATUSTEXT
-("text"), MISSION_ITEM_REACHED ("reached") and MISSION_CURRENT ("current"); MISSION_CURRENT
-and HOME_POSITION are also sent whenever they change.
+(`companion.param_protocol`); TIMESYNC requests; MAVLink FTP refused at once
+(`companion.mav_ftp`, so that MAVProxy falls back to the parameter protocol). Autopilot
+events become STATUSTEXT ("text"), MISSION_ITEM_REACHED ("reached") and MISSION_CURRENT
+("current"); MISSION_CURRENT and HOME_POSITION are also sent whenever they change.
 
 Messages for another system (target_system not 0 and not ours) or another component are
 ignored and counted; so is what the server does not handle (for example the legacy
@@ -35,7 +36,7 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion import mav_adapter
+from companion import mav_adapter, mav_ftp
 from companion.interfaces import Autopilot, CommandResult, VehicleStatus
 from companion.mav_links import UdpLink, parse_endpoint
 from companion.mission_protocol import Client, MissionProtocol
@@ -300,6 +301,15 @@ class GcsServer:
             self.mission.handle(msg, client, now_s)
         elif msg_id in self.params.message_ids:
             self.params.handle(msg, client, now_s)
+        elif msg_id == M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
+            answer = mav_ftp.reply(msg.payload)  # no files here: refused at once
+            if answer is not None:
+                self._reply(
+                    client,
+                    M.MAVLink_file_transfer_protocol_message(
+                        0, client.system, client.component, answer
+                    ),
+                )
         elif msg_id == M.MAVLINK_MSG_ID_TIMESYNC:
             if msg.tc1 == 0:  # a request: answer with our clock in tc1, theirs in ts1
                 self._reply(client, M.MAVLink_timesync_message(round(now_s * 1e9), msg.ts1))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import random
+import struct
 import sys
 from collections import Counter
 from pathlib import Path
@@ -409,3 +410,16 @@ def test_a_handler_error_is_counted_and_the_server_keeps_serving(rig):
     assert server.stats["handler_errors"] == 1 and "autopilot bug" in server.last_error
     server.stats["handler_errors"] = 0  # seen; the fixture checks there are no others
     assert gs.command_long(511, 30, 200_000).result == 0
+
+
+def test_ftp_requests_are_refused_at_once_so_clients_fall_back(rig):
+    ap, server, gs, clock = rig
+    open_ro = struct.pack("<HBBBBBBI", 7, 0, 4, 17, 0, 0, 0, 0) + b"@PARAM/param.pck"
+    gs.send(M.MAVLink_file_transfer_protocol_message(0, 1, 1, list(open_ro.ljust(251, b"\0"))))
+    answer = gs.expect("FILE_TRANSFER_PROTOCOL")
+    seq, _, opcode, size, req_opcode = struct.unpack_from("<HBBBB", bytes(answer.payload))
+    assert (seq, opcode, size, req_opcode, answer.payload[12]) == (8, 129, 1, 4, 10)
+    reset = struct.pack("<HBBBBBBI", 9, 0, 2, 0, 0, 0, 0, 0)
+    gs.send(M.MAVLink_file_transfer_protocol_message(0, 1, 1, list(reset.ljust(251, b"\0"))))
+    assert gs.expect("FILE_TRANSFER_PROTOCOL").payload[3] == 128  # ACK
+    assert (answer.target_system, answer.target_component) == (255, 190)
