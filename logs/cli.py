@@ -1,0 +1,166 @@
+"""``quad-logs``: record the Zenoh bus to MCAP flight logs, describe and recover them.
+
+Exit codes: 0 done; 1 a bad or unreadable log file, or a write failure (disk full);
+2 bad usage.
+"""
+
+import argparse
+import contextlib
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from logs import bus
+from logs.errors import LogFileError, StorageError
+from logs.info import format_info, info_dict, read_info
+from logs.recorder import Recorder, RecorderConfig
+from logs.recover import recover
+
+EXIT_OK, EXIT_BAD_FILE, EXIT_USAGE = 0, 1, 2
+DEFAULT_OUT = Path("flight_logs")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line and exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(EXIT_USAGE)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="quad-logs", description=__doc__.split("\n")[0], epilog=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    record = sub.add_parser("record", help="record quad/** (or one vehicle) to MCAP files")
+    record.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR")
+    record.add_argument("--vehicle", metavar="ID", help="record only quad/<ID>/**")
+    record.add_argument(
+        "--connect",
+        nargs="+",
+        metavar="EP",
+        help=f"Zenoh endpoints to connect to (default {bus.DEFAULT_ENDPOINT} unless --listen)",
+    )
+    record.add_argument("--listen", nargs="+", metavar="EP", help="Zenoh endpoints to listen on")
+    record.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    record.add_argument(
+        "--meta",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="metadata for every file (repeatable), e.g. --meta seed=7 --meta estimator=vqf",
+    )
+    record.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    record.add_argument(
+        "--split-after",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="a vehicle silent this long ends its flight file (default 30)",
+    )
+    record.add_argument(
+        "--no-foxglove", action="store_true", help="do not derive Foxglove channels"
+    )
+
+    info = sub.add_parser("info", help="duration, channels (counts, rates, gaps), metadata")
+    info.add_argument("file", type=Path)
+    info.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+    rec = sub.add_parser("recover", help="rewrite a truncated log as a complete file")
+    rec.add_argument("file", type=Path)
+    rec.add_argument("--out", type=Path, metavar="FILE", help="default <stem>.recovered.mcap")
+    return parser
+
+
+def _metadata(pairs: list[str]) -> dict[str, str]:
+    result = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--meta {pair!r} is not KEY=VALUE")
+        result[key] = value
+    return result
+
+
+def _record(args: argparse.Namespace) -> int:
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be > 0, got {args.duration}")
+    config = RecorderConfig(
+        out_dir=args.out,
+        vehicle_id=args.vehicle,
+        compression=args.compression,
+        split_after_silence_s=args.split_after,
+        metadata=_metadata(args.meta),
+        foxglove=not args.no_foxglove,
+    )
+    connect = args.connect
+    if connect is None and args.listen is None:
+        connect = [bus.DEFAULT_ENDPOINT]
+    session = bus.open_session(connect=connect, listen=args.listen)
+    try:
+        recorder = Recorder(session=session, config=config)
+        try:
+            key_expr = recorder.start()
+        except OSError as error:
+            print(f"quad-logs: cannot create {config.out_dir}: {error.strerror}", file=sys.stderr)
+            return EXIT_BAD_FILE
+        print(f"recording {key_expr} -> {config.out_dir}", flush=True)
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        try:
+            while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+                recorder.poll(timeout_s=0.1)
+            summary = recorder.close()
+        except StorageError as error:
+            print(f"quad-logs: {error.strerror}; recording stopped", file=sys.stderr)
+            with contextlib.suppress(OSError):  # the same full disk: reported once above
+                recorder.close()
+            return EXIT_BAD_FILE
+    finally:
+        session.close()
+    for flight in summary.files:
+        print(f"wrote {flight.path} ({flight.message_count} messages)", flush=True)
+    if summary.rejected:
+        print(f"ignored {summary.rejected} samples that were not telemetry messages")
+    return EXIT_OK
+
+
+def _info(args: argparse.Namespace) -> int:
+    info = read_info(args.file)
+    print(json.dumps(info_dict(info), indent=2) if args.json else format_info(info))
+    return EXIT_OK
+
+
+def _recover(args: argparse.Namespace) -> int:
+    result = recover(args.file, args.out)
+    how = "was complete" if result.source_complete else f"stopped at: {result.stopped_at}"
+    print(
+        f"recovered {result.message_count} messages on {result.channel_count} channels"
+        f" to {result.output} (source {how})"
+    )
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    command = {"record": _record, "info": _info, "recover": _recover}[args.command]
+    try:
+        return command(args)
+    except LogFileError as error:
+        print(f"quad-logs: {error}", file=sys.stderr)
+        return EXIT_BAD_FILE
+    except StorageError as error:
+        print(f"quad-logs: {error.strerror}", file=sys.stderr)
+        return EXIT_BAD_FILE
+    except ValueError as error:
+        print(f"quad-logs: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
