@@ -26,7 +26,7 @@ GYRO_CAL_S = 2.0  # gyro bias from the first seconds at rest (19.2)
 CONVERGE_S = 3.0  # then let the estimator settle before allowing arming
 SONAR_HEIGHT_LANDED_M = 0.10  # the sonar's reading when the vehicle stands on the ground
 GPS_TIMEOUT_S = 2.5
-BARO_EVERY = 10  # IMU samples per barometer correction
+BARO_EVERY = 2  # control periods per barometer correction (25 Hz)
 MAX_TILT_RAD = math.radians(60.0)
 # Take-off spool-up: equal pulses ramp up until lift-off, then the controllers take over.
 # On the ground the attitude loop would only wind up (the legs hold the vehicle level
@@ -117,6 +117,8 @@ class Pipeline:
         self._accel_sum = [0.0, 0.0, 0.0]
         self._accel_n = 0
         self._baro_count = 0
+        self._pending_gps: GpsReading | None = None
+        self._pending_sonar: tuple[int, float | None] | None = None
         self.rejected: dict[str, int] = {}
 
     @property
@@ -185,37 +187,28 @@ class Pipeline:
             and all(math.isfinite(v) for v in att.quat_wxyz)
             and tilt_ok
         )
-        # -- position
+        # -- position. The filter runs at the control rate: one prediction with the mean
+        # specific force of the period (always the same step, so its discrete model is
+        # computed once), then the measurements of the period, each with its own time.
         kf = self.kf
-        # Predict at the control rate with the mean specific force over the interval,
-        # and always before a measurement: the same filter for a fifth of the cost.
         acc = self._accel_sum
         for k in range(3):
             acc[k] += imu.accel_mps2[k]
         self._accel_n += 1
-        due = imu.time_us >= self._next_control_us
-        if due or gps is not None or sonar is not None or self._accel_n >= BARO_EVERY:
-            mean = tuple(a / self._accel_n for a in acc)
-            kf.predict(time_us=imu.time_us, quat_wxyz=att.quat_wxyz, accel_body_mps2=mean)
-            self._accel_sum, self._accel_n = [0.0, 0.0, 0.0], 0
         if gps is not None:
             self.last_gps = gps
             if gps.fix_type >= 3:
                 self.last_gps_us = gps.time_us
-            kf.update_gps(
-                time_us=gps.time_us, fix_type=gps.fix_type, lat_deg=gps.lat_deg,
-                lon_deg=gps.lon_deg, alt_msl_m=gps.alt_msl_m, speed_mps=gps.speed_mps,
-                course_deg=gps.course_deg if gps.course_deg is not None else 0.0,
-                vel_down_mps=gps.vel_ned_mps[2], eph_m=gps.eph_m, epv_m=gps.epv_m,
-                satellites=gps.satellites,
-            )  # fmt: skip
+            self._pending_gps = gps
         if sonar is not None:
             self.last_sonar = sonar
-            kf.update_sonar(time_us=imu.time_us, range_m=sonar.range_m, quat_wxyz=att.quat_wxyz)
-        self._baro_count += 1
-        if self._baro_count >= BARO_EVERY:  # 25 Hz at 250 Hz: as fast as a baro is worth
-            self._baro_count = 0
-            kf.update_baro(time_us=imu.time_us, baro_alt_m=imu.baro_alt_m)
+            self._pending_sonar = (imu.time_us, sonar.range_m)
+        due = imu.time_us >= self._next_control_us
+        if due:
+            mean = tuple(a / self._accel_n for a in acc)
+            kf.predict(time_us=imu.time_us, quat_wxyz=att.quat_wxyz, accel_body_mps2=mean)
+            self._accel_sum, self._accel_n = [0.0, 0.0, 0.0], 0
+            self._correct(imu, att)
         # -- control, at the control rate
         if imu.time_us >= self._next_control_us:
             period_us = round(self.config.control_period_s * 1e6)
@@ -226,6 +219,27 @@ class Pipeline:
             self.pulse_ms = self._control(imu, wall_time_s)
             self.control_count += 1
         return self.pulse_ms
+
+    def _correct(self, imu: ImuSample, att) -> None:
+        kf = self.kf
+        gps = self._pending_gps
+        if gps is not None:
+            self._pending_gps = None
+            kf.update_gps(
+                time_us=gps.time_us, fix_type=gps.fix_type, lat_deg=gps.lat_deg,
+                lon_deg=gps.lon_deg, alt_msl_m=gps.alt_msl_m, speed_mps=gps.speed_mps,
+                course_deg=gps.course_deg if gps.course_deg is not None else 0.0,
+                vel_down_mps=gps.vel_ned_mps[2], eph_m=gps.eph_m, epv_m=gps.epv_m,
+                satellites=gps.satellites,
+            )  # fmt: skip
+        if self._pending_sonar is not None:
+            t_us, range_m = self._pending_sonar
+            self._pending_sonar = None
+            kf.update_sonar(time_us=t_us, range_m=range_m, quat_wxyz=att.quat_wxyz)
+        self._baro_count += 1
+        if self._baro_count >= BARO_EVERY:
+            self._baro_count = 0
+            kf.update_baro(time_us=imu.time_us, baro_alt_m=imu.baro_alt_m)
 
     def _nav(self) -> NavState:
         kf = self.kf
