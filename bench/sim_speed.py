@@ -1,5 +1,8 @@
 """Simulated seconds per wall second of the simulator alone, in lockstep over UDP.
 
+Each rate is run with the simulator's Zenoh telemetry on (as in SITL) and off; the JSON
+is a list of rows with at least `imu_hz`, `zenoh` and `speedup`.
+
 Starts `quad-sim` as a process and answers every step from a minimal HIL client (the
 hover pulse), so the figure includes MAVLink encoding and loopback UDP both ways.
 
@@ -25,10 +28,10 @@ from sim.hil_client import HilClient  # noqa: E402
 HOVER = (1.7 - 0.9) / 1.1
 
 
-def one_run(imu_hz: float, sim_seconds: float) -> float:
+def one_run(imu_hz: float, sim_seconds: float, zenoh: bool = True) -> float:
     proc = subprocess.Popen(
         [sys.executable, "-m", "sim.cli", "--link", "udpin:127.0.0.1:0",
-         "--imu-hz", str(imu_hz)],
+         "--imu-hz", str(imu_hz), *([] if zenoh else ["--no-zenoh"])],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO,
     )  # fmt: skip
     try:
@@ -56,15 +59,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)
     rows = []
-    print(f"{'imu_hz':>7} {'speedup (median)':>17} {'runs':>24}")
+    print(f"{'imu_hz':>7} {'zenoh':>6} {'speedup (median)':>17} {'runs':>24}")
     for hz in args.imu_hz:
-        runs = [one_run(hz, args.seconds) for _ in range(args.repeats)]
-        row = {"imu_hz": hz, "speedup": statistics.median(runs), "runs": runs,
-               "sim_seconds": args.seconds}  # fmt: skip
-        rows.append(row)
-        print(f"{hz:7g} {row['speedup']:16.1f}x {' '.join(f'{r:.1f}' for r in runs):>24}")
+        for zenoh in (True, False):
+            runs = [one_run(hz, args.seconds, zenoh) for _ in range(args.repeats)]
+            row = {"imu_hz": hz, "zenoh": zenoh, "speedup": statistics.median(runs),
+                   "runs": runs, "sim_seconds": args.seconds}  # fmt: skip
+            rows.append(row)
+            print(f"{hz:7g} {str(zenoh):>6} {row['speedup']:16.1f}x "
+                  f"{' '.join(f'{r:.1f}' for r in runs):>24}")  # fmt: skip
     if args.json:
-        args.json.write_text(json.dumps(rows[0] if len(rows) == 1 else rows, indent=2))
+        args.json.write_text(json.dumps(rows, indent=2))
     return 0
 
 
