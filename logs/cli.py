@@ -1,4 +1,5 @@
-"""``quad-logs``: record the Zenoh bus to MCAP flight logs, describe and recover them.
+"""``quad-logs``: record the Zenoh bus to MCAP flight logs, describe and recover them;
+review them (report, export, convert, replay, tune: logs/review_cli.py).
 
 Exit codes: 0 done; 1 a bad or unreadable log file, or a write failure (disk full);
 2 bad usage.
@@ -13,7 +14,7 @@ import threading
 import time
 from pathlib import Path
 
-from logs import bus
+from logs import bus, review_cli
 from logs.errors import LogFileError, StorageError
 from logs.info import format_info, info_dict, read_info
 from logs.recorder import Recorder, RecorderConfig
@@ -72,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     rec = sub.add_parser("recover", help="rewrite a truncated log as a complete file")
     rec.add_argument("file", type=Path)
     rec.add_argument("--out", type=Path, metavar="FILE", help="default <stem>.recovered.mcap")
+    review_cli.add_commands(sub)  # report, export, convert, replay, tune
     return parser
 
 
@@ -148,7 +150,8 @@ def _recover(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    command = {"record": _record, "info": _info, "recover": _recover}[args.command]
+    commands = {"record": _record, "info": _info, "recover": _recover, **review_cli.COMMANDS}
+    command = commands[args.command]
     try:
         return command(args)
     except LogFileError as error:

@@ -17,7 +17,7 @@ topic. Messages are sorted by ``time_us`` within a topic.
 Fields become arrays: numbers (float; null as NaN), fixed-length number lists (N, k),
 variable-length lists (N, max k) padded with NaN, booleans (bool), strings and objects
 (object arrays). The simulator and companion write ``alt_m`` where the schema says
-``alt_msl_m``; both names are given here.
+``alt_msl_m``; ``data["alt_msl_m"]`` finds either (``fields`` has what was written).
 
 A file without a summary section is read by streaming (no index needed). A file that
 ends before its footer (a recorder killed mid-write, a partial copy) raises
@@ -75,8 +75,8 @@ class UnknownTopicError(LogError, ValueError):
         super().__init__(f"no topic {topic!r}{where}; the log has: {', '.join(self.known)}")
 
 
-class UnknownFieldError(LogError, KeyError):
-    """A field a topic does not have."""
+class UnknownFieldError(LogError, KeyError, ValueError):
+    """A field a topic does not have (a KeyError, and a ValueError for the CLI)."""
 
     def __init__(self, topic: str, name: str, known: Iterable[str]) -> None:
         self.topic = topic
@@ -101,17 +101,24 @@ class TopicData:
     def __len__(self) -> int:
         return len(self.time_us)
 
+    def _resolve(self, name: object) -> object:
+        if name not in self.fields:
+            for written, schema_name in FIELD_ALIASES.items():
+                if name == schema_name and written in self.fields:
+                    return written
+        return name
+
     def __contains__(self, name: object) -> bool:
-        return name in self.fields
+        return self._resolve(name) in self.fields
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
-            return self.fields[name]
+            return self.fields[self._resolve(name)]
         except KeyError:
             raise UnknownFieldError(self.name, name, self.fields) from None
 
     def get(self, name: str, default: Any = None) -> Any:
-        return self.fields.get(name, default)
+        return self.fields.get(self._resolve(name), default)
 
     def select(self, mask: np.ndarray) -> TopicData:
         """The messages where ``mask`` is true (a boolean array of length N)."""
@@ -146,7 +153,7 @@ class FlightLog:
             if name.startswith(prefix):
                 data = self.topics.get(name[len(prefix) :])
         if data is None:
-            raise UnknownTopicError(name, self.topics, self.path)
+            raise UnknownTopicError(name, set(self.topics) | set(self.channels), self.path)
         return data
 
     def has(self, name: str) -> bool:
@@ -222,6 +229,7 @@ class _Channel:
     wanted: bool
     data: list[bytes] = field(default_factory=list)
     log_time_ns: list[int] = field(default_factory=list)
+    first: bytes | None = None  # the first message of a channel not decoded
 
 
 class _Scan:
@@ -267,9 +275,12 @@ class _Scan:
                 channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, body)
                 self.message_count += 1
                 channel = channels.get(channel_id)
-                if channel is not None and channel.wanted:
-                    channel.data.append(bytes(view[body + msg_size : offset]))
-                    channel.log_time_ns.append(log_time)
+                if channel is not None:
+                    if channel.wanted:
+                        channel.data.append(bytes(view[body + msg_size : offset]))
+                        channel.log_time_ns.append(log_time)
+                    elif channel.first is None:
+                        channel.first = bytes(view[body + msg_size : offset])
             elif opcode == Opcode.CHANNEL:
                 self.channel(bytes(view[body:offset]))
             elif opcode == Opcode.SCHEMA:
@@ -420,12 +431,17 @@ def _arrays(channel: _Channel) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
     for name in names:
         column = _column([m.get(name) for m in messages])
         fields[name] = column if sorted_already else column[order]
-    for alias, name in FIELD_ALIASES.items():
-        if alias in fields and name not in fields:
-            fields[name] = fields[alias]
     if not sorted_already:
         time_us, log_ns = time_us[order], log_ns[order]
     return time_us, log_ns, fields, bad
+
+
+def _first_time_us(data: bytes) -> int | None:
+    try:
+        value = json.loads(data).get("time_us")
+    except (UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return None
+    return value if _time_ok(value) else None
 
 
 def _time_ok(value: Any) -> bool:
@@ -491,13 +507,18 @@ def _build(path: Path, scan: _Scan, complete: bool, stopped_at: str) -> FlightLo
         undecodable += bad
         raw[topic] = (channels[0].schema, time_us, log_ns, fields)
     starts = [int(v[1][0]) for v in raw.values() if len(v[1])]
+    for channel in scan.channels.values():  # the same origin whatever topics were asked
+        if channel.first is not None and channel.vehicle_id is not None:
+            first = _first_time_us(channel.first)
+            if first is not None:
+                starts.append(first)
     t0_us = min(starts, default=0)
     topics = {
         topic: TopicData(
             name=topic,
             schema=schema,
             time_us=time_us,
-            t_s=(time_us - t0_us) * 1e-6,
+            t_s=(time_us - t0_us) / 1e6,
             log_time_ns=log_ns,
             fields=MappingProxyType(fields),
         )

@@ -1,0 +1,189 @@
+"""``quad-logs report``: one flight log -> ``report.html`` (self-contained: the figures
+are embedded) with the same figures as PNG files beside it, and ``metrics.json``.
+
+metrics.json (``logs.review.flight_metrics``; NaN becomes null):
+- ``attitude_rmse_deg``: roll/pitch/yaw RMSE of the estimate against truth (yaw wrapped),
+  after the first ``settle_s`` of estimates;
+- ``position_rmse_m``: ``kf_h_rmse_m``/``kf_v_rmse_m`` (GPS filter, valid samples),
+  ``gps_h_rmse_m``/``gps_v_rmse_m`` (3-D fixes), against truth in NED about home;
+- ``gps_innovations``: the fraction of innovations inside their 1-sigma bound per axis
+  (about 0.68 for a consistent filter);
+- ``legs``: per leg the item reached (null: interrupted), start, end, duration,
+  cross-track RMSE and maximum (truth against the line from the previous item),
+  waypoint error when reached;
+- ``mission_time_s``, ``failsafes`` (time, name, text), ``waypoints``, ``home``,
+  ``messages`` per topic, ``duration_s``, ``complete``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from logs.reader import FlightLog, read_log
+from logs.review import REVIEW_TOPICS, FlightReview, flight_metrics, review_flight
+
+MAX_EVENT_ROWS = 1000
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    html_path: Path
+    metrics_path: Path
+    figures: tuple[Path, ...]
+    metrics: dict
+    elapsed_s: float
+
+
+def write_report(
+    path: Path,
+    out_dir: Path,
+    *,
+    mission=None,
+    mission_name: str = "",
+    partial: bool = False,
+    progress=None,
+) -> ReportResult:
+    """Read ``path``, review it and write the report into ``out_dir`` (created).
+
+    progress: an object with ``stage(name)`` and ``update(done, total)``, or None.
+    """
+    start = time.perf_counter()
+    if progress is not None:
+        progress.stage("reading")
+    log = read_log(path, topics=REVIEW_TOPICS, partial=partial,
+                   progress=None if progress is None else progress.update)  # fmt: skip
+    if not any(len(t) for name, t in log.topics.items() if name not in ("meta",)):
+        from logs.errors import EmptyLogError
+
+        raise EmptyLogError(Path(path), "no telemetry to review (no quad/<vehicle>/... messages)")
+    review = review_flight(log, mission=mission, mission_name=mission_name)
+    metrics = flight_metrics(review)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figures = _draw(review, out_dir, progress)
+    metrics_path = out_dir / "metrics.json"
+    metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
+    html_path = out_dir / "report.html"
+    html_path.write_text(_html(log, review, metrics, figures))
+    return ReportResult(
+        html_path=html_path,
+        metrics_path=metrics_path,
+        figures=tuple(p for _, _, p, _ in figures),
+        metrics=metrics,
+        elapsed_s=time.perf_counter() - start,
+    )
+
+
+def _draw(review: FlightReview, out_dir: Path, progress) -> list[tuple[str, str, Path, bytes]]:
+    import matplotlib.pyplot as plt
+
+    from logs.figures import FIGURES
+
+    drawn = []
+    for i, (name, title, draw) in enumerate(FIGURES):
+        if progress is not None:
+            progress.stage(f"figure {name}")
+            progress.update(i, len(FIGURES))
+        fig = draw(review)
+        if fig is None:
+            continue
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=90)
+        plt.close(fig)
+        png = buffer.getvalue()
+        target = out_dir / f"{name}.png"
+        target.write_bytes(png)
+        drawn.append((name, title, target, png))
+    if progress is not None:
+        progress.update(len(FIGURES), len(FIGURES))
+    return drawn
+
+
+def _number(value, digits: int = 3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return html.escape(str(value))
+
+
+def _table(headers: list[str], rows: list[list]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{_number(v)}</td>" for v in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _html(log: FlightLog, review: FlightReview, metrics: dict, figures) -> str:
+    esc = html.escape
+    summary = [
+        ["file", str(log.path)],
+        ["vehicle", log.vehicle_id],
+        ["duration [s]", metrics["duration_s"]],
+        ["complete file", "yes" if log.complete else f"no ({log.stopped_at})"],
+        ["home", "-" if review.home is None else
+         f"{review.home[0]:.7f}, {review.home[1]:.7f}, {review.home[2]:.1f} m "
+         f"({review.home_source})"],
+        ["mission", review.mission_source or "none (give --mission FILE)"],
+        ["mission time [s]", metrics["mission_time_s"]],
+        ["failsafes", ", ".join(f["name"] for f in metrics["failsafes"]) or "none"],
+    ]  # fmt: skip
+    att = metrics.get("attitude_rmse_deg") or {}
+    pos = metrics.get("position_rmse_m") or {}
+    numbers = [
+        ["attitude RMSE roll [deg]", att.get("roll_deg")],
+        ["attitude RMSE pitch [deg]", att.get("pitch_deg")],
+        ["attitude RMSE yaw [deg]", att.get("yaw_deg")],
+        ["GPS filter horizontal RMSE [m]", pos.get("kf_h_rmse_m")],
+        ["GPS filter vertical RMSE [m]", pos.get("kf_v_rmse_m")],
+        ["raw GPS horizontal RMSE [m]", pos.get("gps_h_rmse_m")],
+        ["raw GPS vertical RMSE [m]", pos.get("gps_v_rmse_m")],
+    ]
+    legs = [
+        [
+            leg["seq"] if leg["reached"] else "interrupted",
+            leg["start_s"],
+            leg["end_s"],
+            leg["duration_s"],
+            leg["cross_track_rmse_m"],
+            leg["cross_track_max_m"],
+            leg["waypoint_error_m"],
+        ]
+        for leg in metrics["legs"]
+    ]
+    events = [[e.t_s, e.severity, e.source, e.text] for e in review.events[:MAX_EVENT_ROWS]]
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>Flight review: {esc(log.path.name)}</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+        "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #ccc;"
+        "padding:2px 8px;text-align:left}img{max-width:100%}</style></head><body>",
+        f"<h1>Flight review: {esc(log.path.name)}</h1>",
+        _table(["", ""], summary),
+        "<h2>Metrics</h2>",
+        _table(["metric", "value"], numbers),
+        "<h2>Legs</h2>",
+        _table(
+            ["item", "start [s]", "end [s]", "time [s]", "cross-track RMSE [m]",
+             "cross-track max [m]", "waypoint error [m]"],
+            legs,
+        ) if legs else "<p>No legs (no mission mode or no \"reached item\" events).</p>",
+    ]  # fmt: skip
+    for name, title, _, png in figures:
+        data = base64.b64encode(png).decode("ascii")
+        parts.append(f"<h2 id='{name}'>{esc(title)}</h2><img alt='{name}' "
+                     f"src='data:image/png;base64,{data}'>")  # fmt: skip
+    parts.append("<h2>Events</h2>")
+    parts.append(_table(["t [s]", "severity", "source", "text"], events) if events else
+                 "<p>No events.</p>")  # fmt: skip
+    if len(review.events) > MAX_EVENT_ROWS:
+        parts.append(f"<p>... and {len(review.events) - MAX_EVENT_ROWS} more events.</p>")
+    parts.append("<p>metrics.json beside this file has every number.</p></body></html>")
+    return "\n".join(parts) + "\n"

@@ -1,0 +1,215 @@
+"""The review half of ``quad-logs``: report, export, convert, replay, tune.
+
+``add_commands(subparsers)`` declares them on the ``quad-logs`` parser (logs/cli.py) and
+``COMMANDS`` maps each name to its handler. Exit codes are quad-logs' own: 0 done; 1 a
+bad, truncated or empty log file, or an output that cannot be written; 2 bad usage (an
+unknown topic, estimator or parameter, a bad mission file). Long steps show a progress
+bar on standard error when they take more than a second (on a terminal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from logs.errors import StorageError
+from logs.progress import Progress
+
+EXIT_OK = 0
+
+
+def _partial(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--partial",
+        action="store_true",
+        help="review a truncated file as far as it reads (default: refuse it)",
+    )
+
+
+def add_commands(sub) -> None:
+    """Declare report, export, convert, replay and tune on ``sub`` (add_subparsers())."""
+    report = sub.add_parser("report", help="HTML report with figures, and metrics.json")
+    report.add_argument("file", type=Path)
+    report.add_argument("--out", type=Path, metavar="DIR", help="default <stem>_report/")
+    report.add_argument("--mission", type=Path, metavar="FILE",
+                        help="the mission flown (.waypoints, .plan, .csv)")  # fmt: skip
+    report.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    _partial(report)
+
+    export = sub.add_parser("export", help="one topic as CSV (vector fields as columns)")
+    export.add_argument("file", type=Path)
+    export.add_argument("--topic", required=True, metavar="KEY", help="e.g. sensors/imu")
+    export.add_argument("--csv", type=Path, metavar="OUT", help="default: standard output")
+    _partial(export)
+
+    convert = sub.add_parser("convert", help="a MAVProxy/QGC .tlog to MCAP")
+    convert.add_argument("tlog", type=Path)
+    convert.add_argument("out", type=Path, metavar="OUT.mcap")
+
+    replay = sub.add_parser("replay", help="re-run an attitude estimator on the recorded IMU")
+    replay.add_argument("file", type=Path)
+    replay.add_argument("--estimator", required=True, metavar="NAME")
+    replay.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="estimator parameter (repeatable): --param tau_s=0.6")  # fmt: skip
+    replay.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    _partial(replay)
+
+    tune = sub.add_parser("tune", help="tune an estimator against the log's truth")
+    tune.add_argument("file", type=Path)
+    tune.add_argument("--estimator", required=True, metavar="NAME")
+    tune.add_argument("--iterations", type=int, default=12, metavar="N",
+                      help="golden-section steps for the Kalman filters (default 12)")  # fmt: skip
+    tune.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    _partial(tune)
+
+
+def _write_text(path: Path, text: str) -> None:
+    try:
+        path.write_text(text)
+    except OSError as error:
+        raise StorageError(path, error) from error
+
+
+def _report(args: argparse.Namespace) -> int:
+    from logs.report import write_report
+    from logs.review import load_mission
+
+    mission = load_mission(args.mission) if args.mission is not None else None
+    out = args.out or args.file.with_name(f"{args.file.stem}_report")
+    with Progress("report") as progress:
+        try:
+            result = write_report(args.file, out, mission=mission,
+                                  mission_name=args.mission.name if args.mission else "",
+                                  partial=args.partial, progress=progress)  # fmt: skip
+        except OSError as error:
+            if isinstance(error, StorageError):
+                raise
+            raise StorageError(Path(error.filename or out), error) from error
+    if args.json:
+        print(json.dumps(result.metrics, indent=2))
+        return EXIT_OK
+    m = result.metrics
+    att = m.get("attitude_rmse_deg")
+    pos = m.get("position_rmse_m") or {}
+    print(f"wrote {result.html_path} and {result.metrics_path} "
+          f"({len(result.figures)} figures, {result.elapsed_s:.1f} s)")  # fmt: skip
+    if att:
+        print(f"attitude RMSE [deg]: roll {att['roll_deg']:.3f}, pitch {att['pitch_deg']:.3f}, "
+              f"yaw {att['yaw_deg']:.3f}")  # fmt: skip
+    for key, label in (("kf_h_rmse_m", "GPS filter"), ("gps_h_rmse_m", "raw GPS")):
+        if pos.get(key) is not None:
+            print(f"{label} horizontal RMSE: {pos[key]:.3f} m")
+    if m.get("mission_time_s") is not None:
+        print(f"mission time: {m['mission_time_s']:.1f} s, {len(m['legs'])} legs")
+    if m["failsafes"]:
+        print("failsafes: " + ", ".join(f["name"] for f in m["failsafes"]))
+    return EXIT_OK
+
+
+def _export(args: argparse.Namespace) -> int:
+    from logs.export import export_csv
+    from logs.reader import read_log
+
+    with Progress("export") as progress:
+        progress.stage("reading")
+        log = read_log(args.file, topics=[args.topic, _short(args.topic)], partial=args.partial,
+                       progress=progress.update)  # fmt: skip
+        topic = log.topic(args.topic)
+        progress.stage("writing")
+        if args.csv is None:
+            try:
+                export_csv(topic, sys.stdout)
+                sys.stdout.flush()
+            except BrokenPipeError:  # e.g. | head: the reader has what it wanted
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())
+            return EXIT_OK
+        try:
+            with open(args.csv, "w", newline="") as out:
+                rows = export_csv(topic, out, progress=progress.update)
+        except OSError as error:
+            raise StorageError(args.csv, error) from error
+    print(f"wrote {rows} rows of {topic.name} to {args.csv}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _short(key: str) -> str:
+    """``quad/<vehicle>/sensors/imu`` -> ``sensors/imu`` (a topic name stays as it is)."""
+    from logs.reader import topic_of_channel
+
+    return topic_of_channel(key)[1]
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from logs.tlog import convert_tlog
+
+    with Progress("convert") as progress:
+        result = convert_tlog(args.tlog, args.out, progress=progress.update)
+    topics = ", ".join(f"{k} {v}" for k, v in sorted(result.topics.items()))
+    skipped = f", skipped {result.skipped_bytes} bytes" if result.skipped_bytes else ""
+    print(f"wrote {result.output}: {result.frames} frames{skipped} ({topics})")
+    return EXIT_OK
+
+
+def _params(pairs: list[str]) -> dict:
+    params = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--param {pair!r} is not NAME=VALUE")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        params[name] = tuple(value) if isinstance(value, list) else value
+    return params
+
+
+def _check_estimator(name: str, params: dict | None = None) -> None:
+    from companion.attitude import make_estimator
+
+    make_estimator(name, **(params or {}))  # ValueError for an unknown name or parameter
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from logs.reader import read_log
+    from logs.replay import format_replay, replay
+
+    params = _params(args.param)
+    _check_estimator(args.estimator, params)
+    with Progress("replay") as progress:
+        progress.stage("reading")
+        log = read_log(args.file, topics=["sensors/imu", "estimate/attitude", "truth"],
+                       partial=args.partial, progress=progress.update)  # fmt: skip
+        progress.stage(f"running {args.estimator}")
+        result = replay(log, args.estimator, params=params, progress=progress.update)
+    print(json.dumps(result.as_dict(), indent=2) if args.json else format_replay(result))
+    return EXIT_OK
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from logs.reader import read_log
+    from logs.tune import format_tune, tune
+
+    _check_estimator(args.estimator)
+    if args.iterations < 1:
+        raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
+    with Progress("tune") as progress:
+        progress.stage("reading")
+        log = read_log(args.file, topics=["sensors/imu", "truth"], partial=args.partial,
+                       progress=progress.update)  # fmt: skip
+        result = tune(log, args.estimator, iterations=args.iterations, progress=progress)
+    print(json.dumps(result.as_dict(), indent=2) if args.json else format_tune(result))
+    return EXIT_OK
+
+
+COMMANDS = {
+    "report": _report,
+    "export": _export,
+    "convert": _convert,
+    "replay": _replay,
+    "tune": _tune,
+}
