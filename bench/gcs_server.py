@@ -63,6 +63,7 @@ def bench_tick(n: int = 3000) -> dict:
     server.close()
     return {
         "name": "tick",
+        "mean_us": statistics.fmean(costs),
         "median_us": statistics.median(costs),
         "p99_us": percentile(costs, 0.99),
         "messages_per_s": sent / (n * 0.01),
