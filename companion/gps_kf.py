@@ -9,17 +9,22 @@ measurement noise R from the receiver's position and velocity variances (23.1, 2
 State (11), NED about a fixed origin (home):
     0-2   position north, east, down (m)
     3-5   velocity north, east, down (m/s)
-    6-8   acceleration bias in NED (m/s^2): the error of the predicted acceleration. In
-          the inertial mechanisation it absorbs the accelerometer bias and the slowly
-          varying tilt error of the attitude estimate (1 degree of tilt = 0.17 m/s^2);
-          in the thrust model it absorbs thrust, drag and wind mismatch.
+    6-8   acceleration bias (m/s^2), the error of the predicted acceleration. Inertial
+          mechanisation: in the body frame (FRD), the accelerometer's bias together
+          with the slowly varying tilt error of the attitude estimate (1 degree of tilt
+          is 0.17 m/s^2), both of which turn with the vehicle; a bias held in NED
+          would be wrong by twice its size after a 180-degree turn. Thrust model: in
+          NED, where its largest error (the unknown wind in the drag) lives.
     9     barometer bias (m): baro_alt = alt_msl + bias (weather, offset)
     10    ground level (m, down coordinate of the flat ground under the vehicle), which
           turns the sonar's height above ground into a position measurement
 
 Prediction (``predict``, continuous model discretised with scipy: expm, Van Loan for Q):
-    p' = v,  v' = u - b - (c/m) v,  b' = w_b,  baro bias' = w_baro,  ground' = w_g
-with u, the acceleration in NED, from one of two mechanisations (params.prediction):
+    p' = v,  v' = u - B b - (c/m) v,  b' = w_b,  baro bias' = w_baro,  ground' = w_g
+with B = R(q) for the body-frame bias (inertial), I for the NED one (thrust), held over
+each step (the discretisation is done once for B = I and rotated per step: exact for
+constant attitude over the step);
+and u, the acceleration in NED, from one of two mechanisations (params.prediction):
     "inertial": u = R(q) f_body + g e_down, the accelerometer's specific force rotated
                 into NED by the attitude estimate, c = 0;
     "thrust":   u = R(q) (0, 0, -T/m) + g e_down with T the total rotor thrust, and the
@@ -71,6 +76,7 @@ from scipy.stats import chi2
 
 from companion import geodesy
 from companion.gps_kf_params import (
+    HARDWARE,
     I_BARO,
     I_BIAS,
     I_GROUND,
@@ -85,9 +91,14 @@ from companion.gps_kf_params import (
     GpsReceiverProfile,
     GpsUpdate,
     Status,
+    hardware_params,
 )
 
+STILL_SPEED_MPS = 0.5  # below this mean ground speed the origin's fixes are one place
+
 __all__ = [
+    "HARDWARE",
+    "hardware_params",
     "GpsKalmanFilter",
     "GpsKfParams",
     "GpsKfState",
@@ -131,7 +142,7 @@ class GpsKalmanFilter:
         self.time_us: int | None = None
         self.counts: Counter[str] = Counter()  # "sensor:status" -> calls
         self._started = False  # the state has been started from a fix
-        self._origin_fixes: list[tuple[float, float, float]] = []
+        self._origin_fixes: list[tuple[float, float, float, float]] = []  # lat, lon, alt, speed
         self._last_time: dict[str, int] = {}
         self._rejected_since: dict[str, int] = {}
         self._last_sensor = ""
@@ -166,7 +177,7 @@ class GpsKalmanFilter:
             time_us=self.time_us,
             pos_ned_m=self.pos_ned_m,
             vel_ned_mps=self.vel_ned_mps,
-            accel_bias_ned_mps2=self.x[I_BIAS : I_BIAS + 3].copy(),
+            accel_bias_mps2=self.x[I_BIAS : I_BIAS + 3].copy(),
             baro_bias_m=float(self.x[I_BARO]),
             height_above_ground_m=float(self.x[I_GROUND] - self.x[2]),
             covariance=self.P.copy(),
@@ -239,21 +250,25 @@ class GpsKalmanFilter:
         quat_wxyz,
         accel_body_mps2=None,
         thrust_n: float | None = None,
+        landed: bool = False,
     ) -> Status:
         """Propagate the state to ``time_us`` (integer microseconds).
 
         ``quat_wxyz``: the attitude estimate, body FRD -> NED. ``accel_body_mps2``: the
         accelerometer's specific force (FRD, about (0, 0, -9.81) at rest), needed by the
         inertial mechanisation; ``thrust_n``: the total rotor thrust, needed by the
-        thrust model. Bad input is rejected with the state untouched and the clock not
-        advanced, so that the next good sample covers the interval.
+        thrust model. ``landed``: the vehicle stands on the ground; the thrust model
+        knows nothing of the ground's reaction, so it then predicts no acceleration
+        (the accelerometer feels the ground, so the inertial mechanisation ignores it).
+        Bad input is rejected with the state untouched and the clock not advanced, so
+        that the next good sample covers the interval.
         """
-        status = self._predict(time_us, quat_wxyz, accel_body_mps2, thrust_n)
+        status = self._predict(time_us, quat_wxyz, accel_body_mps2, thrust_n, landed)
         self.counts[f"predict:{status.value}"] += 1
         return status
 
-    def _predict(self, time_us, quat_wxyz, accel_body_mps2, thrust_n) -> Status:
-        if not _is_time(time_us):
+    def _predict(self, time_us, quat_wxyz, accel_body_mps2, thrust_n, landed) -> Status:
+        if not _is_time(time_us) or not isinstance(landed, bool):
             return Status.INVALID
         if self.time_us is None:
             self.time_us = int(time_us)
@@ -265,46 +280,53 @@ class GpsKalmanFilter:
         if quat is None:
             return Status.INVALID
         w, qx, qy, qz = quat
+        # R(q), body FRD -> NED (docs/ARCHITECTURE.md), row by row
+        r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - w * qz), 2 * (qx * qz + w * qy)
+        r10, r11, r12 = 2 * (qx * qy + w * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - w * qx)
+        r20, r21, r22 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
         g = self.params.g_mps2
-        if self.params.prediction == "inertial":
+        inertial = self.params.prediction == "inertial"
+        if inertial:
             f = _vec3(accel_body_mps2)
             if f is None:
                 return Status.INVALID
             fx, fy, fz = f
             # inertial mechanisation: u = R(q) f_body + g e_down
             u = (
-                (1 - 2 * (qy * qy + qz * qz)) * fx
-                + 2 * (qx * qy - w * qz) * fy
-                + 2 * (qx * qz + w * qy) * fz,
-                2 * (qx * qy + w * qz) * fx
-                + (1 - 2 * (qx * qx + qz * qz)) * fy
-                + 2 * (qy * qz - w * qx) * fz,
-                2 * (qx * qz - w * qy) * fx
-                + 2 * (qy * qz + w * qx) * fy
-                + (1 - 2 * (qx * qx + qy * qy)) * fz
-                + g,
+                r00 * fx + r01 * fy + r02 * fz,
+                r10 * fx + r11 * fy + r12 * fz,
+                r20 * fx + r21 * fy + r22 * fz + g,
             )
         else:
             if not (_is_number(thrust_n) and thrust_n >= 0.0):
                 return Status.INVALID
-            # (3.9)-(3.11) in NED: the thrust T acts along -z_body, u = R(q) (0, 0, -T/m) + g
-            t_per_m = float(thrust_n) / self.params.model.mass_kg
-            u = (
-                -2 * (qx * qz + w * qy) * t_per_m,  # (3.10)
-                -2 * (qy * qz - w * qx) * t_per_m,  # (3.11)
-                -(1 - 2 * (qx * qx + qy * qy)) * t_per_m + g,  # (3.9)
-            )
+            if landed:
+                u = (0.0, 0.0, 0.0)  # the ground holds the vehicle, whatever the rotors do
+            else:
+                # (3.9)-(3.11) in NED: thrust T along -z_body, u = R(q) (0, 0, -T/m) + g
+                t_per_m = float(thrust_n) / self.params.model.mass_kg
+                u = (-r02 * t_per_m, -r12 * t_per_m, -r22 * t_per_m + g)  # (3.10), (3.11), (3.9)
         if not self._started:
             self.time_us = int(time_us)
             return Status.NO_ORIGIN
+        model = self._model(dt_us)
+        phi, q_d = model.phi, model.q
+        if inertial:
+            # the bias is in the body frame: its coupling into p and v turns with R(q)
+            r = np.array(((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)))
+            phi, q_d = phi.copy(), q_d.copy()
+            phi[:6, I_BIAS : I_BIAS + 3] = model.phi[:6, I_BIAS : I_BIAS + 3] @ r
+            q_d[:6, I_BIAS : I_BIAS + 3] = model.q[:6, I_BIAS : I_BIAS + 3] @ r
+            q_d[I_BIAS : I_BIAS + 3, :6] = q_d[:6, I_BIAS : I_BIAS + 3].T
         coasting = dt_us > self.params.max_predict_dt_s * 1e6
         if coasting:
-            # A gap in the IMU stream: constant velocity across it (u = b, so u - b = 0)
-            # with the full process noise, rather than hold one sample's acceleration.
-            u = tuple(self.x[I_BIAS : I_BIAS + 3])
-        model = self._model(dt_us)
-        self.x = model.phi @ self.x + model.gamma @ np.array(u)  # x = Phi x + Gamma u
-        self.P = model.phi @ self.P @ model.phi.T + model.q  # P = Phi P Phi^T + Q
+            # A gap in the IMU stream: constant velocity across it (u = B b, so that
+            # u - B b = 0) with the full process noise, rather than hold one sample's
+            # acceleration for seconds.
+            bias = self.x[I_BIAS : I_BIAS + 3]
+            u = tuple(r @ bias) if inertial else tuple(bias)
+        self.x = phi @ self.x + model.gamma @ np.array(u)  # x = Phi x + Gamma u
+        self.P = phi @ self.P @ phi.T + q_d  # P = Phi P Phi^T + Q
         self.time_us = int(time_us)
         return Status.COASTED if coasting else Status.ACCEPTED
 
@@ -444,10 +466,11 @@ class GpsKalmanFilter:
             if not good:
                 return every(Status.ORIGIN_PENDING)
             if self.origin is None:
-                self._origin_fixes.append((float(lat_deg), float(lon_deg), float(alt_msl_m)))
+                fix = (float(lat_deg), float(lon_deg), float(alt_msl_m), float(speed_mps))
+                self._origin_fixes.append(fix)
                 if len(self._origin_fixes) < p.origin_fixes:
                     return every(Status.ORIGIN_PENDING)
-                self.origin = _mean_geodetic(self._origin_fixes)
+                self.origin = _mean_geodetic([f[:3] for f in self._origin_fixes])
             self._start(
                 lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg, vel_down_mps, eph_m, epv_m
             )
@@ -488,6 +511,15 @@ class GpsKalmanFilter:
         self.x[:3] = (north, east, down)
         self.x[3:6] = (vel_n, vel_e, 0.0 if vel_down_mps is None else float(vel_down_mps))
         self.x[I_GROUND] = down  # the ground is near where the vehicle starts...
+        fixes = self._origin_fixes
+        still = len(fixes) > 1 and float(np.mean([f[3] for f in fixes])) < STILL_SPEED_MPS
+        if still:
+            # The vehicle stood (or climbed) in one place while the origin's fixes came
+            # in: start the horizontal position at their mean, with R / N.
+            lats, lons, alts, _ = (np.array(v) for v in zip(*fixes, strict=True))
+            ned = geodesy.geodetic2ned(lats, lons, alts, *self.origin)
+            self.x[:2] = (float(np.mean(ned[0])), float(np.mean(ned[1])))
+            pos_var[:2] /= len(fixes)
         variances = np.concatenate(
             [
                 pos_var,
@@ -500,6 +532,7 @@ class GpsKalmanFilter:
         )
         self.P = np.diag(variances)
         self.P[2, I_GROUND] = self.P[I_GROUND, 2] = pos_var[2]
+        self._origin_fixes = []
         self._started = True
 
     def update_baro(self, *, time_us: int, baro_alt_m: float) -> Status:

@@ -217,7 +217,7 @@ class GpsKfState:
     time_us: int | None
     pos_ned_m: np.ndarray  # (3,) about the origin
     vel_ned_mps: np.ndarray  # (3,)
-    accel_bias_ned_mps2: np.ndarray  # (3,)
+    accel_bias_mps2: np.ndarray  # (3,) body FRD (inertial) or NED (thrust model)
     baro_bias_m: float
     height_above_ground_m: float  # ground level - down; meaningful once the sonar saw it
     covariance: np.ndarray  # (11, 11), state order of companion.gps_kf
@@ -227,3 +227,22 @@ class GpsKfState:
     last_sensor: str  # which correction produced last_innovation
     last_innovation: np.ndarray
     last_innovation_cov: np.ndarray
+
+
+# What the filter is told about each hardware set: the receiver, the barometer, and how
+# good the accelerometer-plus-attitude is (the inertial acceleration PSD; see GpsKfParams).
+HARDWARE = {
+    # ADXL345 with motor vibration and a 1-degree-class attitude estimate; a barometer of
+    # the report's era (BMP085 class, 0.5 m rms); the PMB-648.
+    "seed": {"receiver": SEED_RECEIVER, "baro_sigma_m": 0.5, "inertial_accel_psd_m2_s3": 0.05},
+    # ICM-42688 class IMU, soft-mounted, a 0.3-degree-class attitude estimate; BMP388 class
+    # barometer (0.1 m rms); u-blox M8/M9 class receiver.
+    "modern": {"receiver": MODERN_RECEIVER, "baro_sigma_m": 0.1, "inertial_accel_psd_m2_s3": 0.01},
+}
+
+
+def hardware_params(hardware: str, **overrides) -> GpsKfParams:
+    """GpsKfParams for a named hardware set ("seed" or "modern"), with overrides."""
+    if hardware not in HARDWARE:
+        raise ValueError(f"hardware must be one of {sorted(HARDWARE)}, got {hardware!r}")
+    return GpsKfParams(**{**HARDWARE[hardware], **overrides})
