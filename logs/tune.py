@@ -168,6 +168,10 @@ def tune(
         grid = results[0].grid
         tuned = {name: float(values[j]) for (name, values), j in zip(grid.items(), i, strict=True)}
         method = "grid search with lag removal (Algorithms 1, 2; 4.20, 4.21)"
+        details["at_grid_edge"] = [
+            name for (name, values), j in zip(grid.items(), i, strict=True)
+            if j in (0, len(values) - 1)
+        ]  # fmt: skip
         if estimator == "cf2":
             for k, axis in enumerate(("roll", "pitch")):
                 fit = tuning.fit_cf2_least_squares(theta_a[:, k], rates[:, k], ref_rad[:, k], dt_s)
@@ -210,8 +214,10 @@ def tune(
 
 def format_tune(result: TuneResult) -> str:
     lines = [f"{result.estimator}: {result.method}"]
+    edge = result.details.get("at_grid_edge", [])
     for name, value in result.tuned_params.items():
-        lines.append(f"  {name}: {result.default_params[name]:.6g} -> {value:.6g}")
+        note = " (at the edge of the searched range)" if name in edge else ""
+        lines.append(f"  {name}: {result.default_params[name]:.6g} -> {value:.6g}{note}")
     lines.append(f"{'RMSE against truth [deg]':<28}{'roll':>10}{'pitch':>10}{'yaw':>10}")
     for label, v in (("default", result.rmse_default), ("tuned", result.rmse_tuned)):
         lines.append(f"{label:<28}{v.roll_deg:>10.4f}{v.pitch_deg:>10.4f}{v.yaw_deg:>10.4f}")
