@@ -102,6 +102,9 @@ class UdpLink:
             raise
         self.peers: dict[tuple[str, int], float] = {}  # address -> wall time last heard
         self._parsers: dict[tuple[str, int], _Parser] = {}
+        # Optional observer of every frame: tap(direction "rx"/"tx", frame bytes, name).
+        # The companion uses it to put the ground-station traffic into the flight log.
+        self.tap = None
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -149,6 +152,8 @@ class UdpLink:
                 self.stats["malformed"] += 1
                 continue
             valid = True
+            if self.tap is not None:
+                self.tap("rx", msg.get_msgbuf(), msg.get_type())
             self._count_sequence(parser, msg)
             if isinstance(msg, mavlink.MAVLink_unknown):  # a sound frame we cannot decode
                 self.stats["unknown_messages"] += 1
@@ -197,6 +202,8 @@ class UdpLink:
         if not addresses:
             return
         data = msg.pack(self.mav)
+        if self.tap is not None:
+            self.tap("tx", data, msg.get_type())
         for address in addresses:
             try:
                 self.sock.sendto(data, address)

@@ -26,6 +26,10 @@ GYRO_CAL_S = 2.0  # gyro bias from the first seconds at rest (19.2)
 CONVERGE_S = 3.0  # then let the estimator settle before allowing arming
 SONAR_HEIGHT_LANDED_M = 0.10  # the sonar's reading when the vehicle stands on the ground
 GPS_TIMEOUT_S = 2.5
+# 1-sigma horizontal error beyond which the position is not valid for flight. The seed
+# receiver alone is 17 m (1 sigma, 23.1 and 23.2); its filtered position wanders by
+# several metres and the limit must leave room for that.
+POSITION_VALID_LIMIT_M = {"seed": 20.0, "modern": 8.0}
 BARO_EVERY = 2  # control periods per barometer correction (25 Hz)
 MAX_TILT_RAD = math.radians(60.0)
 # Take-off spool-up: equal pulses ramp up until lift-off, then the controllers take over.
@@ -84,8 +88,11 @@ class Pipeline:
         if config.declination_deg:
             est_params.setdefault("declination_rad", math.radians(config.declination_deg))
         self.estimator = make_estimator(config.estimator, **est_params)
-        kf_params = GpsKfParams(receiver=RECEIVERS[config.gps_profile],
-                                sonar_offset_m=SONAR_HEIGHT_LANDED_M)  # fmt: skip
+        kf_params = GpsKfParams(
+            receiver=RECEIVERS[config.gps_profile],
+            sonar_offset_m=SONAR_HEIGHT_LANDED_M,
+            position_valid_limit_m=POSITION_VALID_LIMIT_M[config.gps_profile],
+        )
         self.kf = GpsKalmanFilter(params=kf_params)
         self.controller = FlightController(
             model=self.model,

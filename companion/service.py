@@ -20,16 +20,8 @@ from companion.pipeline import Pipeline, PipelineConfig
 from companion.vehicle_link import VehicleLink
 
 # MAV_SYS_STATUS_SENSOR bits
-GYRO, ACCEL, MAG, BARO, GPS, SONAR, AHRS, PREARM = (
-    0x1,
-    0x2,
-    0x4,
-    0x8,
-    0x20,
-    0x10,
-    0x200000,
-    0x10000000,
-)
+GYRO, ACCEL, MAG, BARO, GPS = 0x1, 0x2, 0x4, 0x8, 0x20
+AHRS, GEOFENCE, PREARM = 0x200000, 0x100000, 0x10000000
 PRESENT = GYRO | ACCEL | MAG | BARO | GPS | AHRS | PREARM
 
 
@@ -69,8 +61,15 @@ class CompanionService:
             autopilot=self.autopilot,
         )  # fmt: skip
         self.link = VehicleLink(config.sim_url)
-        self.gcs = GcsServer(self.autopilot, list(config.gcs_urls), params=self.params,
-                             system_id=config.system_id)  # fmt: skip
+        self.gcs = GcsServer(
+            self.autopilot,
+            list(config.gcs_urls),
+            params=self.params,
+            system_id=config.system_id,
+            max_mission_items=lambda: int(self.autopilot.p["MIS_MAX_ITEMS"]),
+        )
+        if config.telemetry is not None and hasattr(config.telemetry, "tap_links"):
+            config.telemetry.tap_links(self)
         self._running = True
         self._t0_wall = time.monotonic()
         self.samples = 0
@@ -128,6 +127,11 @@ class CompanionService:
             health |= GPS
         if not ap._ready_to_fly():
             health |= PREARM
+        present = PRESENT
+        if ap.p["GF_ENABLE"] >= 0.5:  # MAVProxy reports a breach when the fence bits are off
+            present |= GEOFENCE
+            if "geofence" not in ap.s.failsafes:
+                health |= GEOFENCE
         total = len(ap.items)
         if total == 0:
             mission_state = 1
@@ -168,7 +172,7 @@ class CompanionService:
             battery_voltage_v=ap.battery.voltage_v,
             battery_current_a=ap.battery.current_a,
             battery_remaining_pct=ap.battery.remaining_pct,
-            sensors_present=PRESENT,
+            sensors_present=present,
             sensors_health=health,
             mission_seq=ap.mission_seq,
             mission_total=total,

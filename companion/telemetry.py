@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from logs.bus import TelemetryPublisher, open_session
+from logs.bus import TelemetryPublisher, mavlink_frame_payload, open_session
 
 SEVERITY = {
     0: "emergency",
@@ -118,6 +118,23 @@ class ZenohTelemetry:
             )
         pulses = pl.pulse_ms
         pub.publish("actuators", {"pulse_ms": list(pulses) if pulses else [0.0] * 4}, time_us=t)
+
+    def tap_links(self, service) -> None:
+        """Publish every ground-station frame on the `mavlink` topic (the flight's tlog)."""
+        for link in service.gcs.links:
+            name = str(link.endpoint)
+
+            def tap(direction, frame, msg_name, _name=name):
+                t = service.pipeline.time_us or 0
+                self.pub.publish(
+                    "mavlink",
+                    mavlink_frame_payload(
+                        frame=frame, direction=direction, link=_name, msg_name=msg_name
+                    ),
+                    time_us=t,
+                )
+
+            link.tap = tap
 
     def close(self) -> None:
         self.pub.close()
