@@ -30,6 +30,11 @@ lat/lon/alt and then to NED about the simulator's home, so that the origin's own
 counts against the filter, as it would against a vehicle.
 
     python bench/gps_kf.py [--seeds 1 2 3] [--profiles seed modern] [--json FILE]
+        [--predictions inertial thrust] [--attitude perturbed|truth] [--wind N,E:SIGMA]
+
+--json writes one row per (profile, seed, mechanisation); "default" marks the rows of
+the filter's default mechanisation. Costs per call (predict, update_gps, update_baro) are
+the best of five tight loops of 5000 calls, and go into every row.
 """
 
 from __future__ import annotations
@@ -49,7 +54,12 @@ sys.path.insert(0, str(REPO))
 
 from bench.flights import Flight, fly  # noqa: E402
 from companion import geodesy  # noqa: E402
-from companion.gps_kf import RECEIVERS, GpsKalmanFilter, hardware_params  # noqa: E402
+from companion.gps_kf import (  # noqa: E402
+    RECEIVERS,
+    GpsKalmanFilter,
+    GpsKfParams,
+    hardware_params,
+)
 from companion.model import VehicleModel  # noqa: E402
 from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import Faults, Window  # noqa: E402
@@ -321,7 +331,8 @@ def main(argv: list[str] | None = None) -> int:
             }
             for prediction in args.predictions:
                 row = {"profile": profile, "seed": seed, "prediction": prediction,
-                       "attitude": args.attitude, "wind": args.wind}  # fmt: skip
+                       "attitude": args.attitude, "wind": args.wind,
+                       "default": prediction == GpsKfParams().prediction}  # fmt: skip
                 for kind, flight in flights.items():
                     quats = attitude_stream(flight, args.attitude, seed)
                     out = run_filter(flight, prediction, quats, thrust_stream(flight, model))

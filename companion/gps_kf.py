@@ -19,7 +19,9 @@ State (11), NED about a fixed origin (home):
     10    ground level (m, down coordinate of the flat ground under the vehicle), which
           turns the sonar's height above ground into a position measurement
 
-Prediction (``predict``, continuous model discretised with scipy: expm, Van Loan for Q):
+Q (documented in GpsKfParams) comes from spectral densities of the acceleration error,
+the bias random walks and the ground level. Prediction (``predict``, the continuous
+model discretised with scipy: cont2discrete for Phi and Gamma, expm by Van Loan for Q):
     p' = v,  v' = u - B b - (c/m) v,  b' = w_b,  baro bias' = w_baro,  ground' = w_g
 with B = R(q) for the body-frame bias (inertial), I for the NED one (thrust), held over
 each step (the discretisation is done once for B = I and rotated per step: exact for
@@ -30,8 +32,13 @@ and u, the acceleration in NED, from one of two mechanisations (params.predictio
     "thrust":   u = R(q) (0, 0, -T/m) + g e_down with T the total rotor thrust, and the
                 translational damping c = beta of (23.3), (23.4): (3.9)-(3.11) in NED.
                 The report writes (3.9)-(3.11) with z up and the thrust along +z; in NED
-                with FRD the thrust acts along -z_body, hence the signs here.
-bench/gps_kf.py compares the two; "inertial" is the default because it wins there.
+                with FRD the thrust acts along -z_body, hence the signs here. It
+                knows nothing of the ground, so predict() takes ``landed``.
+bench/gps_kf.py compares the two on the same flights; "inertial" is the default because
+it wins there (survey in a breeze, 3 seeds, modern hardware: horizontal RMSE 0.55 m
+against 0.65 m, velocity 0.057 m/s against 0.098 m/s, 10 s outage 2.4 m against 3.1 m):
+the thrust model does not know the wind. Cost: predict about 15 us, update_gps about
+0.3 ms (bench/gps_kf.py measures it).
 
 Corrections:
     ``update_gps``    horizontal position (lat/lon -> NED by companion.geodesy), horizontal
@@ -58,9 +65,13 @@ The origin is set once, from the mean of the first ``origin_fixes`` good fixes (
 
 Bad input never reaches the state: NaN, infinite or malformed numbers, time going
 backwards, measurements too far from the filter's time are rejected with a ``Status``
-and counted in ``counts``; no method raises on bad data (constructors do on bad
-parameters). Interface in the style of FilterPy: ``predict``, ``update_gps``,
-``update_sonar``, ``update_baro``, and ``state`` for a typed snapshot.
+and counted in ``counts``; predict and the update methods never raise on bad data
+(constructors raise ValueError on bad parameters, set_origin on a bad or second origin).
+
+Interface in the style of FilterPy: ``predict``, ``update_gps``, ``update_sonar``,
+``update_baro``, and ``state`` for a typed snapshot (GpsKfState). Parameters:
+``GpsKfParams``, or ``hardware_params("seed" | "modern", **overrides)`` for the two
+hardware sets of the simulator's profiles.
 """
 
 from __future__ import annotations

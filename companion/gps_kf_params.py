@@ -147,7 +147,10 @@ class GpsKfParams:
     origin_min_satellites: int = 5
     gate_probability: float = 0.999  # chi-square gate: 13.8 for 2 dof, 10.8 for 1
     reset_after_s: float = 5.0  # persistent rejection for this long -> reset
-    position_valid_limit_m: float = 8.0  # 1-sigma horizontal error, sqrt(P_nn + P_ee)
+    # 1-sigma horizontal error sqrt(P_nn + P_ee) beyond which the position is not valid:
+    # 8 m, about the acceptance radius of a waypoint check; the seed receiver settles at
+    # about 3 m, and a 10 s outage takes it past 8 m (the modern one to 3.5 m)
+    position_valid_limit_m: float = 8.0
     max_predict_dt_s: float = 0.5  # longer gaps in the IMU stream are coasted
     max_measurement_lag_s: float = 0.5  # measurements further from the filter time: stale
 
