@@ -650,14 +650,17 @@ class FlightAutopilot:
                 "gcs", f"no ground-station heartbeat for {silent:.1f} s"
             ):
                 self._act(int(p["FS_GCS_ACTION"]), "GCS failsafe", nav)
-        if p["GF_ENABLE"] >= 0.5 and s.mode not in ("return", "land"):
-            out = math.hypot(nav.pos_ned_m[0], nav.pos_ned_m[1]) > p["GF_RADIUS_M"]
-            if (out or -nav.pos_ned_m[2] > p["GF_ALT_MAX_M"]) and self._failsafe(
-                "geofence", "outside the geofence: returning"
-            ):
-                self._start_return("geofence")
-            elif not out and "geofence" in s.failsafes and -nav.pos_ned_m[2] <= p["GF_ALT_MAX_M"]:
-                s.failsafes.remove("geofence")
+        if p["GF_ENABLE"] >= 0.5:
+            outside = (
+                math.hypot(nav.pos_ned_m[0], nav.pos_ned_m[1]) > p["GF_RADIUS_M"]
+                or -nav.pos_ned_m[2] > p["GF_ALT_MAX_M"]
+            )
+            if outside and s.mode not in ("return", "land"):
+                if self._failsafe("geofence", "outside the geofence: returning"):
+                    self._start_return("geofence")
+            elif not outside and "geofence" in s.failsafes:
+                s.failsafes.remove("geofence")  # back inside: the next breach fires again
+                self.say("inside the geofence again", NOTICE)
         pct = self.battery.remaining_pct
         if pct <= p["BATT_CRIT_PCT"] and s.mode != "land":
             if self._failsafe("battery-critical", f"battery {pct} %: landing"):
