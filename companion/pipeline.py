@@ -18,7 +18,7 @@ from companion.autopilot import FlightAutopilot, NavState, Target
 from companion.control import FlightController
 from companion.control.setpoints import PositionSetpoint
 from companion.control.xy import XyWeights
-from companion.gps_kf import RECEIVERS, GpsKalmanFilter, GpsKfParams
+from companion.gps_kf import GpsKalmanFilter, hardware_params
 from companion.model import VehicleModel
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
 
@@ -88,8 +88,8 @@ class Pipeline:
         if config.declination_deg:
             est_params.setdefault("declination_rad", math.radians(config.declination_deg))
         self.estimator = make_estimator(config.estimator, **est_params)
-        kf_params = GpsKfParams(
-            receiver=RECEIVERS[config.gps_profile],
+        kf_params = hardware_params(
+            config.gps_profile,
             sonar_offset_m=SONAR_HEIGHT_LANDED_M,
             position_valid_limit_m=POSITION_VALID_LIMIT_M[config.gps_profile],
         )
