@@ -16,7 +16,13 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from logs import metrics  # noqa: E402
-from logs.review import FlightReview, attitude_comparison, gps_innovations  # noqa: E402
+from logs.review import (  # noqa: E402
+    ATTITUDE_SETTLE_S,
+    FlightReview,
+    Track,
+    attitude_comparison,
+    gps_innovations,
+)
 
 MAX_POINTS = 4000
 AXES = ("roll", "pitch", "yaw")
@@ -53,7 +59,10 @@ def _figure(rows: int, cols: int, height: float, title: str) -> tuple[Figure, np
 def trajectory(review: FlightReview) -> Figure | None:
     """The map, north up, east right (metres about home): truth, the GPS filter's
     estimate, raw GPS fixes, the waypoints and where the mode changed."""
-    tracks = [(review.truth, "truth", "k", 1.4), (review.estimate, "GPS filter", "tab:blue", 1.0)]
+    estimate = review.estimate
+    if estimate is not None and review.estimate_valid is not None:  # valid estimates only
+        estimate = Track(estimate.t_s[review.estimate_valid], estimate.ned_m[review.estimate_valid])
+    tracks = [(review.truth, "truth", "k", 1.4), (estimate, "GPS filter", "tab:blue", 1.0)]
     if all(t is None for t, *_ in tracks) and review.gps is None:
         return None
     fig, ax = plt.subplots(figsize=(9, 8))
@@ -110,7 +119,9 @@ def attitude(review: FlightReview) -> Figure | None:
         ax = axes[k, 1]
         ax.plot(t[s], err[s, k], color="tab:red", lw=0.7)
         ax.set_ylabel(f"{name} error [deg]")
-        ax.set_title(f"RMSE {metrics.rmse(err[:, k]):.3f} deg", fontsize=9)
+        settled = err[t >= t[0] + ATTITUDE_SETTLE_S, k]
+        ax.set_title(f"RMSE {metrics.rmse(settled):.3f} deg (after {ATTITUDE_SETTLE_S:g} s)",
+                     fontsize=9)  # fmt: skip
         for a in axes[k]:
             _mode_lines(a, review)
             a.grid(True, alpha=0.3)
