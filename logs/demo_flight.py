@@ -18,7 +18,8 @@ Known errors: the filter's position is truth + ``estimate_offset_ned_m`` (while
 are truth + ``gps_offset_ne_m``; the attitude estimate is truth + (``roll_error_amp_deg``
 sin(2 pi ``roll_error_hz`` t), ``pitch_error_deg``, ``yaw_error_deg``), or, with
 ``estimator`` set, the output of that estimator run on the IMU stream after the
-companion's gyro calibration (mean over the first 2 s at rest), as the companion does.
+companion's gyro calibration (mean over the first 2 s at rest) with the companion's
+flight settings for it (companion.pipeline.FLIGHT_ESTIMATOR_PARAMS), as the companion does.
 """
 
 from __future__ import annotations
@@ -213,8 +214,9 @@ def _run_estimator(f: DemoFlight, t_us: np.ndarray, gyro, accel, mag) -> dict[in
     samples up to the first one 2 s after the first, then the estimator starts afresh
     and gets gyro - bias; returns {time_us: (euler_deg, quat, rates, bias, cov)}."""
     from companion.attitude import make_estimator
+    from companion.pipeline import FLIGHT_ESTIMATOR_PARAMS
 
-    est = make_estimator(f.estimator)
+    est = make_estimator(f.estimator, **FLIGHT_ESTIMATOR_PARAMS.get(f.estimator, {}))
     total = np.zeros(3)
     count = 0
     bias = None

@@ -7,7 +7,10 @@ the gyro over the first ``calibration_s`` (2 s, 19.2) of IMU samples, the vehicl
 up to and including the first sample that far from the first; the estimator then starts
 afresh on the following samples with ``gyro - bias``, ``dt_s`` from the sample times, the
 magnetometer where it is finite. Out-of-order and non-finite samples are skipped, as the
-pipeline rejects them. The static Kalman filter's motor input (the controller's torque
+pipeline rejects them. The estimator's parameters are those the companion flies with
+(``companion.pipeline.FLIGHT_ESTIMATOR_PARAMS``, which the log does not record), unless
+``report_defaults`` asks for the report's defaults (the Params dataclass's); ``params``
+override either. The static Kalman filter's motor input (the controller's torque
 command) is not logged, so that filter is replayed without it.
 
 Comparisons are made at the recorded estimate's times (the replayed attitude and the
@@ -27,6 +30,19 @@ from logs.reader import FlightLog, UnknownTopicError, angle_error_deg, interp_an
 
 CALIBRATION_S = 2.0  # companion/pipeline.py GYRO_CAL_S (19.2)
 SETTLE_S = 3.0  # companion/pipeline.py CONVERGE_S
+
+
+def flight_params(name: str) -> dict:
+    """The parameters the companion flies estimator ``name`` with (its flight settings)."""
+    from companion.pipeline import FLIGHT_ESTIMATOR_PARAMS
+
+    return dict(FLIGHT_ESTIMATOR_PARAMS.get(name, {}))
+
+
+def estimator_params(name: str, params: dict | None, *, report_defaults: bool) -> dict:
+    """The flight settings (or nothing: the report's defaults), then ``params``."""
+    base = {} if report_defaults else flight_params(name)
+    return {**base, **(params or {})}
 
 
 def quat_wxyz_from_euler_rad(euler_rad) -> np.ndarray:
@@ -175,13 +191,15 @@ def replay(
     estimator: str,
     *,
     params: dict | None = None,
+    report_defaults: bool = False,
     calibration_s: float = CALIBRATION_S,
     settle_s: float = SETTLE_S,
     progress=None,
 ) -> ReplayResult:
-    """Replay ``estimator`` (a companion.attitude name, with ``params`` overriding its
-    defaults) on ``log`` and compare; see the module docstring."""
+    """Replay ``estimator`` (a companion.attitude name) on ``log`` and compare; see the
+    module docstring for its parameters."""
     start = time.perf_counter()
+    params = estimator_params(estimator, params, report_defaults=report_defaults)
     imu = calibrated_imu(log, calibration_s=calibration_s)
     replayed = run_estimator(estimator, params, imu, progress=progress)
     recorded_name = None

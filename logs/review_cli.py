@@ -54,6 +54,9 @@ def add_commands(sub) -> None:
     replay.add_argument("--estimator", required=True, metavar="NAME")
     replay.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="estimator parameter (repeatable): --param tau_s=0.6")  # fmt: skip
+    replay.add_argument("--report-defaults", action="store_true",
+                        help="start from the report's defaults, not the companion's flight "
+                        "settings")  # fmt: skip
     replay.add_argument("--json", action="store_true", help="print JSON instead of a table")
     _partial(replay)
 
@@ -62,6 +65,9 @@ def add_commands(sub) -> None:
     tune.add_argument("--estimator", required=True, metavar="NAME")
     tune.add_argument("--iterations", type=int, default=12, metavar="N",
                       help="golden-section steps for the Kalman filters (default 12)")  # fmt: skip
+    tune.add_argument("--report-defaults", action="store_true",
+                      help="start from the report's defaults, not the companion's flight "
+                      "settings")  # fmt: skip
     tune.add_argument("--json", action="store_true", help="print JSON instead of a table")
     _partial(tune)
 
@@ -185,7 +191,8 @@ def _replay(args: argparse.Namespace) -> int:
         log = read_log(args.file, topics=["sensors/imu", "estimate/attitude", "truth"],
                        partial=args.partial, progress=progress.update)  # fmt: skip
         progress.stage(f"running {args.estimator}")
-        result = replay(log, args.estimator, params=params, progress=progress.update)
+        result = replay(log, args.estimator, params=params, progress=progress.update,
+                        report_defaults=args.report_defaults)  # fmt: skip
     print(json.dumps(result.as_dict(), indent=2) if args.json else format_replay(result))
     return EXIT_OK
 
@@ -201,7 +208,8 @@ def _tune(args: argparse.Namespace) -> int:
         progress.stage("reading")
         log = read_log(args.file, topics=["sensors/imu", "truth"], partial=args.partial,
                        progress=progress.update)  # fmt: skip
-        result = tune(log, args.estimator, iterations=args.iterations, progress=progress)
+        result = tune(log, args.estimator, iterations=args.iterations, progress=progress,
+                      report_defaults=args.report_defaults)  # fmt: skip
     print(json.dumps(result.as_dict(), indent=2) if args.json else format_tune(result))
     return EXIT_OK
 

@@ -11,8 +11,10 @@ log that has a reference (truth), and the RMSE gained.
   parameter with R fixed at its measured value (6.4, 19.3: "it is the ratio Q/R that
   matters"), minimising the tilt RMSE of the filter run over the log.
 
-The gain is measured by running the online estimator itself (logs.replay) with its
-default and with the tuned parameters, against truth, per axis.
+The starting point is what the companion flies with (its flight settings,
+logs.replay.flight_params), or the report's defaults with ``report_defaults``; the grids
+reach beyond the starting value. The gain is measured by running the online estimator
+itself (logs.replay) with the starting and the tuned parameters, against truth, per axis.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from logs.reader import FlightLog, UnknownTopicError, angle_error_deg, interp_an
 from logs.replay import (
     CalibratedImu,
     calibrated_imu,
+    estimator_params,
     quat_wxyz_from_euler_rad,
     run_estimator,
 )
@@ -123,6 +126,7 @@ def tune(
     *,
     settle_s: float = SETTLE_S,
     iterations: int = 12,
+    report_defaults: bool = False,
     progress=None,
 ) -> TuneResult:
     """Tune ``estimator`` on ``log`` against its truth; see the module docstring."""
@@ -137,7 +141,8 @@ def tune(
     ref_rad[:, 2] = np.unwrap(ref_rad[:, 2])
     dt_s = float(np.median(imu.dt_s))
     skip = min(len(ref_deg) // 2, int(round(settle_s / dt_s)))
-    defaults = _defaults(estimator)
+    baseline = estimator_params(estimator, None, report_defaults=report_defaults)
+    defaults = {**_defaults(estimator), **baseline}
     details: dict = {}
 
     def stage(name: str) -> None:
@@ -155,11 +160,14 @@ def tune(
             stage(f"{estimator} grid, {axis}")
             update(k, 2)
             if estimator == "cf1":
+                taus = np.geomspace(0.02, max(5.0, 4 * defaults["tau_s"]), 120)
                 r = tuning.tune_cf1(theta_a[:, k], rates[:, k], ref_rad[:, k], dt_s,
-                                    settle_s=settle_s)  # fmt: skip
+                                    taus_s=taus, settle_s=settle_s)  # fmt: skip
             else:
+                kps = np.geomspace(min(0.05, defaults["kp"] / 4), 50, 40)
+                kis = np.geomspace(min(0.05, defaults["ki"] / 4), 50, 40)
                 r = tuning.tune_cf2(theta_a[:, k], rates[:, k], ref_rad[:, k], dt_s,
-                                    settle_s=settle_s)  # fmt: skip
+                                    kp_values=kps, ki_values=kis, settle_s=settle_s)  # fmt: skip
             results.append(r)
             details[axis] = {"best": r.best, "rmse_deg": float(np.degrees(r.rmse)),
                              "lag_s": r.lag_s}  # fmt: skip
@@ -188,7 +196,7 @@ def tune(
             calls[0] += 1
             stage(f"{estimator} {param}={q:.3g}")
             update(calls[0], iterations + 2)
-            return make_estimator(estimator, **{param: q})
+            return make_estimator(estimator, **{**baseline, param: q})
 
         ref_quat = quat_wxyz_from_euler_rad(ref_rad)
         objective = tuning.kalman_objective(make, imu.gyro_rad_s, imu.accel_mps2, ref_quat,
@@ -198,8 +206,8 @@ def tune(
         details = {"tilt_rmse_deg": result.rmse, "evaluated": result.evaluated}
         method = "golden-section search on Q in log space, R fixed (6.4, 19.3)"
     stage("default vs tuned")
-    default_deg = run_estimator(estimator, None, imu)
-    tuned_deg = run_estimator(estimator, tuned, imu)
+    default_deg = run_estimator(estimator, baseline, imu)
+    tuned_deg = run_estimator(estimator, {**baseline, **tuned}, imu)
     return TuneResult(
         estimator=estimator,
         method=method,
@@ -222,4 +230,10 @@ def format_tune(result: TuneResult) -> str:
     for label, v in (("default", result.rmse_default), ("tuned", result.rmse_tuned)):
         lines.append(f"{label:<28}{v.roll_deg:>10.4f}{v.pitch_deg:>10.4f}{v.yaw_deg:>10.4f}")
     lines.append(f"tilt RMSE gain: {result.tilt_gain_deg:.4f} deg")
+    if result.tilt_gain_deg < 0:
+        lines.append(
+            "the procedure's optimum does not carry over to the online filter here (it "
+            "scores the linear filter from rest; the online one starts from its first "
+            "accelerometer reading): keep the starting parameters"
+        )
     return "\n".join(lines)

@@ -265,10 +265,13 @@ def test_replay_reproduces_the_recorded_estimator_and_its_truth_rmse(replay_log,
 
 
 def test_tune_finds_a_tau_that_lowers_the_rmse_of_the_online_filter(replay_log, capsys):
-    code, out, _ = _run(["tune", replay_log, "--estimator", "cf1", "--json"], capsys)
+    # from the report's tau (0.468 s), far too short for this noisy accelerometer
+    code, out, _ = _run(["tune", replay_log, "--estimator", "cf1", "--report-defaults",
+                         "--json"], capsys)  # fmt: skip
     assert code == 0
     t = json.loads(out)
-    assert t["tuned_params"]["tau_s"] != pytest.approx(t["default_params"]["tau_s"], rel=0.05)
+    assert t["default_params"]["tau_s"] == 0.468
+    assert t["tuned_params"]["tau_s"] > 1.0
     assert t["tilt_gain_deg"] > 0
     assert t["rmse_tuned_deg"]["roll_deg"] < t["rmse_default_deg"]["roll_deg"]
 
