@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import base64
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +41,7 @@ REVIEW_TOPICS = (
     "meta",
     "mavlink",
 )
+_MODE_EVENT = re.compile(r"^mode (\S+) -> (\S+)")
 ATTITUDE_SETTLE_S = 3.0  # estimates of the first seconds (convergence) are left out
 NAV_KINDS = ("takeoff", "waypoint", "loiter", "land")
 
@@ -243,16 +245,6 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
             good = (fix >= 3) & np.isfinite(lla).all(axis=1)
             gps = Track(g.t_s[good], _ned(lla[good], home))
 
-    modes: list[ModeChange] = []
-    spans: list[tuple[float, float]] = []
-    if log.has("mode"):
-        m = log.topic("mode")
-        names = [str(x) for x in m["mode"]]
-        armed = m.get("armed", np.zeros(len(m), dtype=bool))
-        for t, name, arm in zip(m.t_s, names, armed, strict=True):
-            if not modes or modes[-1].mode != name or modes[-1].armed != bool(arm):
-                modes.append(ModeChange(float(t), name, bool(arm)))
-        spans = metrics.mission_intervals(m.t_s, names, end_s=log.duration_s)
     events: list[Event] = []
     if log.has("event"):
         ev = log.topic("event")
@@ -261,7 +253,22 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
         src = ev.get("source", np.full(n, "", dtype=object))
         for t, s, so, text in zip(ev.t_s, sev, src, ev["text"], strict=True):
             events.append(Event(float(t), str(s), "" if so is None else str(so), str(text)))
-
+    modes: list[ModeChange] = []
+    spans: list[tuple[float, float]] = []
+    if log.has("mode"):
+        m = log.topic("mode")
+        names = [str(x) for x in m["mode"]]
+        armed = m.get("armed", np.zeros(len(m), dtype=bool))
+        previous_t = -math.inf
+        for t, name, arm in zip(m.t_s, names, armed, strict=True):
+            if not modes or modes[-1].mode != name or modes[-1].armed != bool(arm):
+                before = modes[-1].mode if modes else None
+                at = _mode_event_time(events, before, name, previous_t, float(t))
+                modes.append(ModeChange(at, name, bool(arm)))
+            previous_t = float(t)
+        spans = metrics.mission_intervals(
+            [c.t_s for c in modes], [c.mode for c in modes], end_s=log.duration_s
+        )
     items: list = []
     mission_source = ""
     if log.has("mavlink"):
@@ -300,6 +307,21 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
         events=tuple(events),
         legs=leg_reviews,
     )
+
+
+def _mode_event_time(events, before: str | None, after: str, after_s: float, at_s: float):
+    """When the mode really changed: the autopilot's "mode <before> -> <after>" event
+    between the last sample in the old mode and the first in the new one (mode samples
+    may be a second apart: a tlog's heartbeats), else the first new sample's time."""
+    times = []
+    for e in events:
+        m = _MODE_EVENT.match(e.text)
+        if m is None or not after_s < e.t_s <= at_s:
+            continue
+        old, new = m.group(1).lower(), m.group(2).lower()
+        if new == after.lower() and (before is None or old == before.lower()):
+            times.append(e.t_s)
+    return min(times, default=at_s)
 
 
 def _leg_review(leg: metrics.Leg, legs: list, waypoints, track: Track | None) -> LegReview:

@@ -205,6 +205,18 @@ def _tlog_frames() -> tuple[list[tuple[int, bytes]], dict]:
             1000, 0, 11, 0, 1500, 2500).pack(vehicle)))  # fmt: skip
     text = mavlink.MAVLink_statustext_message(6, b"reached item 1")
     frames.append((t0 + 5_000_000, text.pack(vehicle)))
+    # the mode changed between two heartbeats (1 Hz): the event says when
+    text = mavlink.MAVLink_statustext_message(5, b"mode standby -> mission")
+    frames.append((t0 + 1_500_000, text.pack(vehicle)))
+    # the ground station uploads home, a take-off and a waypoint 50 m north
+    wp_lat = round((lat0 + 50 / 111_194.9) * 1e7)
+    items = [(0, 16, round(lat0 * 1e7), round(lon0 * 1e7), alt0),
+             (3, 22, 0, 0, 10.0), (3, 16, wp_lat, round(lon0 * 1e7), 10.0)]  # fmt: skip
+    frames.append((t0 + 100_000, mavlink.MAVLink_mission_count_message(1, 1, 3, 0).pack(gcs)))
+    for seq, (frame, command, x, y, z) in enumerate(items):
+        item = mavlink.MAVLink_mission_item_int_message(1, 1, seq, frame, command, 0, 1, 0, 0,
+                                                        0, 0, x, y, z, 0)  # fmt: skip
+        frames.append((t0 + 110_000 + seq * 10_000, item.pack(gcs)))
     frames.sort(key=lambda f: f[0])
     return frames, {"t0": t0, "home": (lat0, lon0, alt0)}
 
@@ -242,7 +254,10 @@ def test_tlog_converts_to_mcap_that_the_review_reads(tmp_path, capsys):
     m = json.loads(text)
     assert code == 0 and m["attitude_rmse_deg"] is None  # no truth in a tlog
     assert (tmp_path / "rep" / "trajectory.png").exists()
-    assert m["legs"][0]["seq"] == 1 and m["legs"][0]["duration_s"] == pytest.approx(3.0)
+    assert m["legs"][0]["seq"] == 1 and m["legs"][0]["duration_s"] == pytest.approx(3.5)
+    assert m["mission_source"] == "mavlink"
+    wp = {w["seq"]: w["ned_m"] for w in m["waypoints"]}
+    assert wp[2] == pytest.approx([50.0, 0.0, -10.0], abs=0.05)
 
 
 # ------------------------------------------------------------------------ replay, tune
