@@ -12,7 +12,9 @@ import math
 import sys
 from pathlib import Path
 
+from companion.signing import key_from_passphrase, new_key_file, read_key_file, write_key_file
 from gcs.errors import LinkTimeout, MissionFileError, VehicleRefused
+from gcs.fleet import collect_fleet, fleet_json, fleet_text
 from gcs.fly import check_flyable, fly
 from gcs.link import SETTABLE_MODES, Link
 from gcs.mission_model import Home
@@ -146,9 +148,42 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="how long to wait for the vehicle (default 10 s)",
     )
+    parser.add_argument(
+        "--key",
+        metavar="FILE",
+        default=None,
+        help="sign every message with the 32-byte key in FILE and accept only messages "
+        "signed with it (MAVLink 2 signing; make one with: quad-gcs key new FILE)",
+    )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    key = commands.add_parser(
+        "key", help="signing keys", description="MAVLink 2 signing keys (docs/SIGNING.md)."
+    )
+    key_commands = key.add_subparsers(dest="key_command", required=True, metavar="ACTION")
+    key_new = key_commands.add_parser(
+        "new",
+        help="write a new 32-byte key to FILE (mode 0600)",
+        description="Write a new random 32-byte signing key to FILE, readable by its owner "
+        "only. An existing FILE is kept unless --force.",
+    )
+    key_new.add_argument("file", metavar="FILE")
+    key_new.add_argument("--force", action="store_true", help="overwrite an existing FILE")
+    key_new.add_argument(
+        "--passphrase",
+        action="store_true",
+        help="derive the key from a passphrase read from standard input (SHA-256, as "
+        "MAVProxy's 'signing setup PASSPHRASE') instead of making a random one",
+    )
+    key_new.set_defaults(handler=_key_new)
+
     status = _link_command(commands, "status", _status, "the vehicle's telemetry")
+    status.add_argument(
+        "--all",
+        action="store_true",
+        help="every vehicle heard on the link, one line each (a udpin link that several "
+        "vehicles send to); with --watch, one block every second",
+    )
     status.add_argument("--watch", action="store_true", help="print a line every second")
     status.add_argument(
         "--count",
@@ -341,8 +376,14 @@ def _head(path: str) -> str:
         return file.read(64)
 
 
-def _open_link(args: argparse.Namespace) -> Link:
-    link = Link(url=args.connect, sysid=args.sysid, timeout_s=args.timeout)
+def _key(args: argparse.Namespace):
+    return read_key_file(args.key) if args.key is not None else None
+
+
+def _open_link(args: argparse.Namespace, *, wait: bool = True) -> Link:
+    link = Link(url=args.connect, sysid=args.sysid, timeout_s=args.timeout, key=_key(args))
+    if not wait:
+        return link
     try:
         link.wait_vehicle()
     except BaseException:
@@ -351,23 +392,76 @@ def _open_link(args: argparse.Namespace) -> Link:
     return link
 
 
+def _hinted(link: Link, error: LinkTimeout) -> LinkTimeout:
+    """The timeout, with the link's signing hint if it has one and does not say it yet."""
+    hint = link.signing_hint()
+    if hint and hint not in str(error):
+        return LinkTimeout(f"{error}{hint}")
+    return error
+
+
 def _with_link(action):
     def handler(args: argparse.Namespace) -> int:
         link = _open_link(args)
         try:
             return action(link, args)
+        except LinkTimeout as error:
+            raise _hinted(link, error) from None
         finally:
             link.close()
 
     return handler
 
 
+def _key_new(args: argparse.Namespace) -> int:
+    path = Path(args.file)
+    if path.exists() and not args.force:
+        raise ValueError(f"{args.file} exists: not overwritten (use --force)")
+    if args.passphrase:
+        passphrase = sys.stdin.readline().rstrip("\r\n")
+        key = key_from_passphrase(passphrase)
+        write_key_file(path, key, force=args.force)
+    else:
+        key = new_key_file(path, force=args.force)
+    _report(f"wrote signing key {key.fingerprint} to {args.file} (mode 0600)")
+    return EXIT_OK
+
+
 def _report(text: str) -> None:
     print(text, flush=True)
 
 
-@_with_link
-def _status(link: Link, args: argparse.Namespace) -> int:
+def _status(args: argparse.Namespace) -> int:
+    if not args.all:
+        return _with_link(_status_one)(args)
+    link = _open_link(args, wait=False)
+    try:
+        return _status_all(link, args)
+    except LinkTimeout as error:
+        raise _hinted(link, error) from None
+    finally:
+        link.close()
+
+
+def _status_all(link: Link, args: argparse.Namespace) -> int:
+    printed = 0
+    try:
+        while True:
+            duration_s = 1.0 if args.watch else min(2.0, args.timeout)
+            fleet = collect_fleet(link, duration_s=duration_s, timeout_s=args.timeout)
+            if args.json:
+                text = fleet_json(fleet)
+                print(json.dumps(json.loads(text)) if args.watch else text, flush=True)
+            else:
+                _report(fleet_text(fleet))
+            printed += 1
+            if not args.watch or (args.count is not None and printed >= args.count):
+                return EXIT_OK
+    except KeyboardInterrupt:
+        return EXIT_OK
+
+
+def _status_one(link: Link, args: argparse.Namespace) -> int:
     if not args.watch:
         status = collect_status(link, duration_s=min(1.2, args.timeout))
         print(status_json(status) if args.json else status_text(status))
@@ -398,6 +492,8 @@ def _mission_upload(args: argparse.Namespace) -> int:
     link = _open_link(args)
     try:
         count = upload_mission(link, mission)
+    except LinkTimeout as error:
+        raise _hinted(link, error) from None
     finally:
         link.close()
     _report(f"uploaded {len(mission.items)} items ({count} on the wire)")
@@ -512,6 +608,8 @@ def _fly(args: argparse.Namespace) -> int:
             max_time_s=args.max_time,
             out=_report,
         )
+    except LinkTimeout as error:
+        raise _hinted(link, error) from None
     finally:
         link.close()
     return EXIT_OK

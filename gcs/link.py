@@ -18,11 +18,18 @@ only if it names the command and targets us (or 0).
 
 Flight modes follow ArduCopter's custom-mode numbers, which the companion uses with its
 ArduCopter-style identity (HEARTBEAT autopilot 3, see shared INTEROP.md).
+
+Signing (docs/SIGNING.md): with `key`, every frame sent is signed (link id: this
+process's id modulo 256 unless `link_id` is given, so that two ground-station processes
+do not share a stream) and every frame received must be signed with the same key and
+newer than the last of its stream; rejected frames are counted in `Link.signing`.
+Without a key, a vehicle heard signing its frames makes timeouts say so.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,6 +37,7 @@ from dataclasses import dataclass
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion.signing import LinkSigning, SigningKey, attach, frame_is_signed
 from gcs.errors import LinkError, LinkTimeout, VehicleRefused
 from gcs.wire import deg_to_e7
 
@@ -233,6 +241,8 @@ class Link:
         timing: Timing | None = None,
         source_system: int = GCS_SYSTEM_ID,
         source_component: int = GCS_COMPONENT_ID,
+        key: SigningKey | None = None,
+        link_id: int | None = None,
     ) -> None:
         if not (math.isfinite(timeout_s) and timeout_s > 0):
             raise ValueError(f"timeout_s must be a positive number, got {timeout_s!r}")
@@ -249,6 +259,15 @@ class Link:
             device, baud=baud, source_system=source_system, source_component=source_component
         )
         self.mav = self._conn.mav
+        self.signing: LinkSigning | None = None
+        if key is not None:
+            self.signing = LinkSigning(
+                key,
+                link_id=os.getpid() % 256 if link_id is None else link_id,
+                allow_unsigned=frozenset(),  # a vehicle signs everything it sends
+            )
+            attach(self.mav, self.signing)
+        self.vehicle_signs = False  # a frame with a signature block was heard
         self.vehicle: Vehicle | None = None
         self.latest: dict[str, object] = {}
         self.listeners: list[Callable[[object], None]] = []
@@ -280,16 +299,12 @@ class Link:
             self.send_heartbeat()
 
     def _is_vehicle_heartbeat(self, msg) -> bool:
-        return (
-            msg.get_type() == "HEARTBEAT"
-            and msg.type != MAV_TYPE_GCS
-            and msg.autopilot != MAV_AUTOPILOT_INVALID
-            and msg.get_srcComponent() == MAV_COMP_ID_AUTOPILOT1
-            and (self.wanted_sysid is None or msg.get_srcSystem() == self.wanted_sysid)
+        return self.is_vehicle_heartbeat(msg) and (
+            self.wanted_sysid is None or msg.get_srcSystem() == self.wanted_sysid
         )
 
-    def receive(self, deadline_s: float):
-        """The next message from the vehicle before `deadline_s` (monotonic), or None."""
+    def receive_any(self, deadline_s: float):
+        """The next valid message from anyone before `deadline_s` (monotonic), or None."""
         while True:
             self._service()
             msg = self._conn.recv_msg()
@@ -302,6 +317,25 @@ class Link:
                 continue
             if msg.get_type() == "BAD_DATA":
                 continue
+            if not self.vehicle_signs and frame_is_signed(msg):
+                self.vehicle_signs = True
+            return msg
+
+    def is_vehicle_heartbeat(self, msg) -> bool:
+        """A HEARTBEAT of an autopilot (component 1, not a ground station), any system."""
+        return (
+            msg.get_type() == "HEARTBEAT"
+            and msg.type != MAV_TYPE_GCS
+            and msg.autopilot != MAV_AUTOPILOT_INVALID
+            and msg.get_srcComponent() == MAV_COMP_ID_AUTOPILOT1
+        )
+
+    def receive(self, deadline_s: float):
+        """The next message from the vehicle before `deadline_s` (monotonic), or None."""
+        while True:
+            msg = self.receive_any(deadline_s)
+            if msg is None:
+                return None
             if self.vehicle is None:
                 if self._is_vehicle_heartbeat(msg):
                     self.vehicle = Vehicle(
@@ -341,8 +375,27 @@ class Link:
         while self.vehicle is None:
             if self.receive(deadline_s) is None:
                 which = f"vehicle {self.wanted_sysid}" if self.wanted_sysid else "vehicle"
-                raise LinkTimeout(f"no {which} heartbeat on {self.url} within {self.timeout_s:g} s")
+                raise LinkTimeout(
+                    f"no {which} heartbeat on {self.url} within {self.timeout_s:g} s"
+                    + self.signing_hint()
+                )
         return self.vehicle
+
+    def signing_hint(self) -> str:
+        """Why a signing mismatch may be the cause of a timeout ("" if none is likely)."""
+        if self.signing is not None and self.signing.rejected_total:
+            counts = ", ".join(
+                f"{n} {reason.replace('_', ' ')}"
+                for reason, n in self.signing.rejected.items()
+                if n
+            )
+            return (
+                f"; rejected {self.signing.rejected_total} frames ({counts}): "
+                "does the vehicle sign with this key?"
+            )
+        if self.signing is None and self.vehicle_signs:
+            return "; the vehicle signs its messages and ignores unsigned ones: give --key FILE"
+        return ""
 
     def heartbeat_age_s(self) -> float | None:
         if self._last_vehicle_heartbeat_s is None:
@@ -405,7 +458,7 @@ class Link:
                 return
         raise LinkTimeout(
             f"no COMMAND_ACK for {name} after {self.timing.command_tries} tries of "
-            f"{self.timing.command_timeout_s:g} s"
+            f"{self.timing.command_timeout_s:g} s" + self.signing_hint()
         )
 
     def command_int(
@@ -438,7 +491,7 @@ class Link:
                 return
         raise LinkTimeout(
             f"no COMMAND_ACK for {name} after {self.timing.command_tries} tries of "
-            f"{self.timing.command_timeout_s:g} s"
+            f"{self.timing.command_timeout_s:g} s" + self.signing_hint()
         )
 
     def arm(self) -> None:
