@@ -329,7 +329,8 @@ def timeline(review: FlightReview) -> Figure | None:
     ax.set_ylim(-0.6, 1.6)
     ax.set_xlim(0, end)
     ax.set_xlabel("time [s]")
-    ax.legend(fontsize=8, ncol=min(len(names), 6) or 1, loc="upper right")
+    if names:
+        ax.legend(fontsize=8, ncol=min(len(names), 6), loc="upper right")
     ax.set_title("Modes (hatched: disarmed) and events")
     fig.tight_layout()
     return fig

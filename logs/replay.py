@@ -80,9 +80,9 @@ def calibrated_imu(log: FlightLog, *, calibration_s: float = CALIBRATION_S) -> C
     """The log's sensors/imu made ready for an estimator (see the module docstring).
     UnknownTopicError without sensors/imu; ValueError if it is shorter than the
     calibration."""
-    if not log.has("sensors/imu"):
-        raise UnknownTopicError("sensors/imu", log.topics, log.path)
-    imu = log.topic("sensors/imu")
+    imu = log.topic("sensors/imu")  # UnknownTopicError naming what the file has
+    if len(imu) == 0:
+        raise UnknownTopicError("sensors/imu", log.channels, log.path)
     t_us = imu.time_us
     gyro = np.asarray(imu["gyro_rad_s"], dtype=float)
     accel = np.asarray(imu["accel_mps2"], dtype=float)

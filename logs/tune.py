@@ -78,9 +78,9 @@ class TuneResult:
 
 
 def _reference(log: FlightLog, imu: CalibratedImu) -> np.ndarray:
-    if not log.has("truth") or "euler_deg" not in log.topic("truth"):
-        raise UnknownTopicError("truth", log.topics, log.path)
-    tr = log.topic("truth")
+    tr = log.topic("truth")  # UnknownTopicError naming what the file has
+    if "euler_deg" not in tr:
+        raise UnknownTopicError("truth", log.channels, log.path)
     ref = interp_angle_deg(imu.t_s, tr.t_s, tr["euler_deg"])
     if not np.isfinite(ref).all():
         inside = np.isfinite(ref).all(axis=1)
@@ -186,6 +186,9 @@ def tune(
                 details[axis]["least_squares"] = {"kp": fit.kp, "ki": fit.ki}
     else:
         param = KALMAN_Q[estimator]
+        if param not in defaults:
+            raise ValueError(f"{estimator} has no parameter {param!r} to tune; it has "
+                             f"{sorted(defaults)}")  # fmt: skip
         q0 = float(defaults[param])
         mag = imu.mag if imu.mag is not None and imu.mag_ok.all() else None
         calls = [0]
