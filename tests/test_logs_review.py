@@ -326,8 +326,10 @@ def test_a_truncated_file_is_reviewed_with_partial(known, tmp_path, capsys):
         read_log(cut)
     log = read_log(cut, partial=True)
     assert not log.complete and log.stopped_at and log.has("truth")
-    code, out, _ = _run(["report", cut, "--partial", "--out", tmp_path / "r", "--json"], capsys)
-    assert code == 0 and json.loads(out)["complete"] is False
+    out = tmp_path / "truth.csv"
+    code, _, _ = _run(["export", cut, "--topic", "truth", "--partial", "--csv", out], capsys)
+    assert code == 0
+    assert len(out.read_text().splitlines()) == len(log.topic("truth")) + 1
 
 
 def test_the_command_line_prints_no_traceback_for_a_file_that_is_not_a_log(tmp_path):
