@@ -88,6 +88,7 @@ class Pipeline:
         if config.declination_deg:
             est_params.setdefault("declination_rad", math.radians(config.declination_deg))
         self.estimator = make_estimator(config.estimator, **est_params)
+        self.estimator_params = est_params  # the settings actually used (logged in meta)
         kf_params = hardware_params(
             config.gps_profile,
             sonar_offset_m=SONAR_HEIGHT_LANDED_M,
@@ -124,6 +125,7 @@ class Pipeline:
         self._accel_sum = [0.0, 0.0, 0.0]
         self._accel_n = 0
         self._baro_count = 0
+        self._was_armed = False
         self._pending_gps: GpsReading | None = None
         self._pending_sonar: tuple[int, float | None] | None = None
         self.rejected: dict[str, int] = {}
@@ -253,10 +255,12 @@ class Pipeline:
         ap = self.autopilot
         pos = kf.x
         vel = kf.vel_ned_mps
-        if not ap.s.armed and kf.initialised:
-            # Home is on the ground under the vehicle, at the filter's ground level.
+        if kf.initialised and (ap.home is None or (ap.s.armed and not self._was_armed)):
+            # Home is on the ground under the vehicle, at the filter's ground level: set
+            # at the first fixes, its altitude refreshed at arming, fixed in flight.
             lat, lon, alt = kf.origin
             ap.home = (lat, lon, alt - float(pos[10]))
+        self._was_armed = ap.s.armed
         # The vertical: height above the (flat) ground, which the filter keeps well even
         # when the absolute altitude moves with the GPS's metres of vertical noise.
         height_m = float(pos[10] - pos[2])

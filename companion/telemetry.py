@@ -44,7 +44,14 @@ class ZenohTelemetry:
                     "source": "companion",
                     "software_version": _version(),
                     "estimator": service.config.estimator,
-                    "parameters": dict(ap.p),
+                    "parameters": {
+                        **ap.p,
+                        "declination_deg": service.config.declination_deg,
+                        "estimator_params": {
+                            k: list(v) if isinstance(v, tuple) else v
+                            for k, v in service.pipeline.estimator_params.items()
+                        },
+                    },
                 },
                 time_us=t,
             )
@@ -93,7 +100,7 @@ class ZenohTelemetry:
                     "vel_ned_mps": nav.vel_ned_mps,
                     "lat_deg": float(lat),
                     "lon_deg": float(lon),
-                    "alt_m": float(alt),
+                    "alt_msl_m": float(alt),
                     "covariance_diag": [float(v) for v in kf.covariance.diagonal()[:6]],
                     "position_valid": bool(nav.position_valid),
                     "innovation": [float(v) for v in kf.last_innovation],

@@ -59,7 +59,7 @@ class SimTelemetry:
                     "fix_type": g.fix_type,
                     "lat_deg": g.lat_deg,
                     "lon_deg": g.lon_deg,
-                    "alt_m": g.alt_msl_m,
+                    "alt_msl_m": g.alt_msl_m,
                     "vel_ned_mps": g.vel_ned_mps,
                     "eph_m": g.eph_m,
                     "epv_m": g.epv_m,
@@ -90,7 +90,7 @@ class SimTelemetry:
                     "euler_deg": [math.degrees(a) for a in tr.euler_rad],
                     "lat_deg": tr.lat_deg,
                     "lon_deg": tr.lon_deg,
-                    "alt_m": tr.alt_msl_m,
+                    "alt_msl_m": tr.alt_msl_m,
                 },
                 time_us=t,
             )
