@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from collections import Counter
 from pathlib import Path
 
 from companion.attitude import ESTIMATORS
@@ -66,6 +67,23 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE",
         help="parameter file: loaded at start, saved on every change (JSON)",
+    )
+    p.add_argument(
+        "--key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key (32 bytes, quad-gcs key new FILE): sign every "
+        "ground-station link and accept only commands, missions and parameters signed "
+        "with it (docs/SIGNING.md)",
+    )
+    p.add_argument(
+        "--unsigned-link",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="with --key: leave this --gcs endpoint unsigned, e.g. a loopback MAVSDK link "
+        "(MAVSDK cannot sign); repeatable, each must be one of the --gcs URLs",
     )
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
     p.add_argument("--vehicle-id", default="1", help="vehicle id in Zenoh keys quad/<id>/...")
@@ -130,6 +148,15 @@ def main(argv: list[str] | None = None) -> int:
     from companion.service import CompanionService, ServiceConfig
     from companion.telemetry import make_telemetry
 
+    signing_key = None
+    if args.key is not None:
+        from companion.signing import read_key_file
+
+        try:
+            signing_key = read_key_file(args.key)
+        except ValueError as exc:
+            print(f"quad-companion: error: {exc}", file=sys.stderr)
+            return 2
     config = ServiceConfig(
         sim_url=args.sim,
         gcs_urls=args.gcs or ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"],
@@ -141,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         declination_deg=args.declination,
         mission_file=args.mission,
         autostart_s=args.autostart,
+        signing_key=signing_key,
+        unsigned_urls=tuple(args.unsigned_link),
     )
     try:
         if not args.no_zenoh:
@@ -162,6 +191,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"quad-companion: vehicle link {args.sim}; ground station {endpoints}; "
           f"estimator {args.estimator}", flush=True)  # fmt: skip
+    if signing_key is not None:
+        signed = [u for u, s in zip(config.gcs_urls, service.signing, strict=True) if s]
+        print(f"quad-companion: signing with key {signing_key.fingerprint} on "
+              f"{', '.join(signed) or 'no link'}; unsigned: "
+              f"{', '.join(config.unsigned_urls) or 'none'}", flush=True)  # fmt: skip
     try:
         service.run(args.duration)
     finally:
@@ -171,6 +205,11 @@ def main(argv: list[str] | None = None) -> int:
         pl = service.pipeline
         print(f"quad-companion: stopped at t={pl.time_s:.2f}s after {service.samples} samples; "
               f"rejected {dict(pl.rejected) or 'none'}", flush=True)  # fmt: skip
+        if signing_key is not None:
+            counts = sum((s.rejected for s in service.signing if s), Counter())
+            print(f"quad-companion: signing rejected {sum(counts.values())} frames "
+                  f"({', '.join(f'{r} {n}' for r, n in counts.items() if n) or 'none'})",
+                  flush=True)  # fmt: skip
     return 0
 
 

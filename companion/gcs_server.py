@@ -26,13 +26,18 @@ REQUEST_DATA_STREAM, whose rates are per stream group and would override the per
 intervals). Stream intervals are the vehicle's, shared by all links (as ArduPilot's are).
 Nothing raised while handling one message escapes `poll()`: it is counted in
 `stats["handler_errors"]` and kept in `last_error`.
+
+Signing (docs/SIGNING.md): `signing` gives each endpoint a `companion.signing.LinkSigning`
+or None (an unsigned link). A signed link passes on only frames signed with the key and
+newer than their stream's last, plus unsigned HEARTBEAT and RADIO_STATUS; an unsigned
+heartbeat there does not count as the ground station's for the link-loss failsafe.
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -42,6 +47,7 @@ from companion.mav_links import UdpLink, parse_endpoint
 from companion.mission_protocol import Client, MissionProtocol
 from companion.param_protocol import ParamProtocol
 from companion.params import ParamStore
+from companion.signing import LinkSigning, is_signed
 
 # MAV_RESULT
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
@@ -104,6 +110,7 @@ STAT_NAMES = (
     "mission_rerequests",
     "mission_timeouts",
     "params_rejected",
+    "signing_rejected",
 )
 
 
@@ -125,9 +132,15 @@ class GcsServer:
         peer_timeout_s: float = 10.0,
         rates_hz: dict[int, float] | None = None,
         flight_sw_version: tuple[int, int, int] = (0, 1, 0),
+        signing: Sequence[LinkSigning | None] | None = None,
     ) -> None:
         if not endpoints:
             raise ValueError("at least one ground-station endpoint is needed, got []")
+        signing = list(signing) if signing is not None else [None] * len(endpoints)
+        if len(signing) != len(endpoints):
+            raise ValueError(
+                f"signing needs one entry per endpoint ({len(endpoints)}), got {len(signing)}"
+            )
         for name, value in (("system_id", system_id), ("component_id", component_id)):
             if not isinstance(value, int) or not 1 <= value <= 255:
                 raise ValueError(f"{name} must be 1..255, got {value!r}")
@@ -142,7 +155,7 @@ class GcsServer:
         parsed = [parse_endpoint(text) for text in endpoints]
         self.links: list[UdpLink] = []
         try:
-            for endpoint in parsed:
+            for endpoint, link_signing in zip(parsed, signing, strict=True):
                 self.links.append(
                     UdpLink(
                         endpoint,
@@ -150,6 +163,7 @@ class GcsServer:
                         component_id=component_id,
                         stats=self.stats,
                         peer_timeout_s=peer_timeout_s,
+                        signing=link_signing,
                     )
                 )
         except BaseException:
@@ -290,7 +304,7 @@ class GcsServer:
         )
         msg_id = msg.get_msgId()
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            if msg.type == MAV_TYPE_GCS:
+            if msg.type == MAV_TYPE_GCS and (link.signing is None or is_signed(msg)):
                 self.autopilot.gcs_heartbeat(now_s)
         elif msg_id in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._on_command(msg, client)

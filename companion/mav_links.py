@@ -10,6 +10,11 @@ left over at the end of a datagram are a truncated frame and are dropped, so a b
 datagram never corrupts the next one. Malformed frames (bad CRC, bad prefix,
 truncation), frames of messages this dialect does not know, and gaps in a sender's
 sequence numbers are counted in `stats`.
+
+Signing (`companion.signing`, docs/SIGNING.md): a link given a `LinkSigning` signs what
+it sends and shares that state with every peer's parser, so a frame replayed from
+another address is still a replay; frames refused by the signature check are counted
+in `stats["signing_rejected"]` (by reason in the `LinkSigning`), not as malformed.
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ from collections import Counter
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from companion.signing import LinkSigning, attach
 
 KINDS = ("udpin", "udpout")
 MAX_DATAGRAM = 65535
@@ -55,14 +62,16 @@ def parse_endpoint(text: str) -> Endpoint:
 class _Parser:
     """One sender address: its frame parser and the last sequence number per source."""
 
-    def __init__(self) -> None:
-        self.mav = _new_parser()
+    def __init__(self, signing: LinkSigning | None = None) -> None:
+        self.mav = _new_parser(signing)
         self.last_seq: dict[tuple[int, int], int] = {}
 
 
-def _new_parser() -> mavlink.MAVLink:
+def _new_parser(signing: LinkSigning | None = None) -> mavlink.MAVLink:
     mav = mavlink.MAVLink(None)
     mav.robust_parsing = True  # bad frames come back as MAVLink_bad_data, not exceptions
+    if signing is not None:
+        attach(mav, signing)
     return mav
 
 
@@ -79,6 +88,7 @@ class UdpLink:
         peer_timeout_s: float = 10.0,
         max_peers: int = 8,
         max_datagrams_per_read: int = 1000,
+        signing: LinkSigning | None = None,
     ) -> None:
         self.endpoint = endpoint
         self.stats = stats
@@ -86,6 +96,9 @@ class UdpLink:
         self.max_peers = max_peers
         self.max_datagrams_per_read = max_datagrams_per_read
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.signing = signing
+        if signing is not None:
+            attach(self.mav, signing)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -135,21 +148,25 @@ class UdpLink:
     def _parse(self, data: bytes, address: tuple[str, int], now_wall_s: float) -> list:
         parser = self._parsers.get(address)
         if parser is None:
-            parser = _Parser()
+            parser = _Parser(self.signing)
         try:
             msgs = parser.mav.parse_buffer(data) or []
         except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
             self.stats["malformed"] += 1
-            parser.mav = _new_parser()
+            parser.mav = _new_parser(self.signing)
             return []
         if parser.mav.buf_len() > 0:  # a frame cut short at the end of the datagram
             self.stats["malformed"] += 1
-            parser.mav = _new_parser()
+            parser.mav = _new_parser(self.signing)
         good = []
         valid = False
         for msg in msgs:
             if isinstance(msg, mavlink.MAVLink_bad_data):
-                self.stats["malformed"] += 1
+                rejected = self.signing is not None and msg.reason == "Invalid signature"
+                self.stats["signing_rejected" if rejected else "malformed"] += 1
+                # A sound frame with a wrong signature still names a ground station: it
+                # gets the (signed) telemetry, so it can tell its key is not ours.
+                valid = valid or rejected
                 continue
             valid = True
             if self.tap is not None:

@@ -17,6 +17,7 @@ from pathlib import Path
 from companion.autopilot import PARAMS, FlightAutopilot
 from companion.interfaces import VehicleStatus
 from companion.pipeline import Pipeline, PipelineConfig
+from companion.signing import LinkSigning, RejectionReport, SigningKey
 from companion.vehicle_link import VehicleLink
 
 # MAV_SYS_STATUS_SENSOR bits
@@ -38,6 +39,8 @@ class ServiceConfig:
     mission_file: Path | None = None  # load at start
     autostart_s: float | None = None  # arm and fly the mission at this sensor time
     telemetry: Callable[[str, dict, int], None] | None = None  # (topic, payload, time_us)
+    signing_key: SigningKey | None = None  # sign the ground-station links (docs/SIGNING.md)
+    unsigned_urls: tuple[str, ...] = ()  # ... except these of gcs_urls
 
 
 class CompanionService:
@@ -61,12 +64,17 @@ class CompanionService:
             autopilot=self.autopilot,
         )  # fmt: skip
         self.link = VehicleLink(config.sim_url)
+        self.signing = _link_signing(config)
         self.gcs = GcsServer(
             self.autopilot,
             list(config.gcs_urls),
             params=self.params,
             system_id=config.system_id,
             max_mission_items=lambda: int(self.autopilot.p["MIS_MAX_ITEMS"]),
+            signing=self.signing,
+        )
+        self.signing_report = RejectionReport(
+            {url: s for url, s in zip(config.gcs_urls, self.signing, strict=True) if s}
         )
         if config.telemetry is not None and hasattr(config.telemetry, "tap_links"):
             config.telemetry.tap_links(self)
@@ -226,10 +234,17 @@ class CompanionService:
             if len(ready) > (link.sock in ready):
                 gcs.poll(now)
             if now >= next_tick:
+                self._report_signing(now)
                 gcs.tick(now)
                 next_tick = now + 0.01
             if duration_s is not None and self.pipeline.time_s >= duration_s:
                 break
+
+    def _report_signing(self, now_s: float) -> None:
+        """Rejected frames, rate-limited: a STATUSTEXT and a Zenoh event (autopilot text)."""
+        line = self.signing_report.due(now_s)
+        if line is not None:
+            self.autopilot.say(line, 4)  # MAV_SEVERITY_WARNING
 
     def _publish(self, imu) -> None:
         """Internal telemetry on Zenoh (companion/telemetry.py decides what and how often)."""
@@ -238,6 +253,24 @@ class CompanionService:
     def close(self) -> None:
         self.link.close()
         self.gcs.close()
+
+
+def _link_signing(config: ServiceConfig) -> list[LinkSigning | None]:
+    """One signing state per ground-station URL (link id = its index), None if unsigned."""
+    unknown = set(config.unsigned_urls) - set(config.gcs_urls)
+    if unknown:
+        raise ValueError(
+            f"unsigned link {sorted(unknown)[0]!r} is not one of the ground-station "
+            f"endpoints {list(config.gcs_urls)}"
+        )
+    if config.signing_key is None:
+        if config.unsigned_urls:
+            raise ValueError("an unsigned link was named but no signing key was given")
+        return [None] * len(config.gcs_urls)
+    return [
+        None if url in config.unsigned_urls else LinkSigning(config.signing_key, link_id=i)
+        for i, url in enumerate(config.gcs_urls)
+    ]
 
 
 def _custom_mode(ap: FlightAutopilot) -> int:
