@@ -27,7 +27,7 @@ from gcs.missions import read_mission, write_mission
 from gcs.sitl_faults import parse_faults
 from gcs.sitl_missions import default_mission
 from gcs.sitl_procs import ChildError
-from gcs.sitl_stack import ESTIMATORS, PROFILES, Stack, StackConfig
+from gcs.sitl_stack import CORK_DECLINATION_DEG, ESTIMATORS, PROFILES, Stack, StackConfig
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_STARTUP, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 DEFAULT_OUT = Path("out") / "sitl"
@@ -72,6 +72,14 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--imu-hz", type=_positive, default=250.0, help="IMU rate (default 250)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--declination",
+        type=float,
+        default=CORK_DECLINATION_DEG,
+        metavar="DEG",
+        help="magnetic declination the companion is told, degrees east "
+        f"(default {CORK_DECLINATION_DEG:g}: the simulator's field at Cork)",
+    )
     p.add_argument(
         "--wind",
         metavar="N,E[,D][:SIGMA[:TAU]]",
@@ -215,6 +223,7 @@ def _stack_config(args: argparse.Namespace, out_dir: Path, **kw) -> StackConfig:
         imu_hz=args.imu_hz,
         seed=args.seed,
         wind=args.wind,
+        declination_deg=args.declination,
         **kw,
     )
 
@@ -303,6 +312,7 @@ def _up(args: argparse.Namespace) -> int:
         print(f"quad-sitl: ground station endpoint udpin:127.0.0.1:{procs.companion_gcs_port} "
               f"(send first: quad-gcs --connect udpout:127.0.0.1:{procs.companion_gcs_port} "
               "status)", flush=True)  # fmt: skip
+        print(f"quad-sitl: processes {stack.processes()}", flush=True)
         print("quad-sitl: Ctrl-C stops everything", flush=True)
         while not stopping:
             for child in (procs.sim, procs.companion, stack.recorder):

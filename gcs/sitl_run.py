@@ -21,7 +21,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from gcs.sitl_keeper import LinkKeeper
@@ -63,6 +63,7 @@ class VehicleOutcome:
     flight_sim_s: float = 0.0  # simulated time over the same interval
     companion_killed_at_s: float | None = None
     sim_reported_silence: bool = False
+    harness: dict = field(default_factory=dict)  # what the relay and the injector counted
 
 
 class VehicleFlight:
@@ -241,6 +242,12 @@ class VehicleFlight:
             self.fly.stop()
         if self.keeper is not None:
             self.keeper.close()
+        procs = self.procs
+        if procs.relay is not None:
+            self.outcome.harness["relay"] = dict(procs.relay.stats)
+        if procs.garbage is not None:
+            self.outcome.harness["garbage_sent"] = procs.garbage.sent
+            self.outcome.harness["garbage_kinds"] = dict(procs.garbage.stats)
 
 
 class Terminated(Exception):
@@ -268,6 +275,7 @@ def run_mission(config: RunConfig, *, out: Callable[[str], None] = print) -> Run
     flights: list[VehicleFlight] = []
     try:
         stack.start()
+        out(f"quad-sitl: processes {stack.processes()}")
         flights = [
             VehicleFlight(stack=stack, procs=procs, config=config, out=out if config.echo else None)
             for procs in stack.vehicles

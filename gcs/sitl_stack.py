@@ -203,6 +203,11 @@ class Stack:
             ).start()
         return procs
 
+    def processes(self) -> str:
+        """'recorder PID, sim PID, companion PID, ...': what the stack runs now."""
+        children = [self.recorder] + [c for p in self.vehicles for c in (p.sim, p.companion)]
+        return ", ".join(f"{c.name} {c.pid}" for c in children if c is not None)
+
     # -- stop --------------------------------------------------------------------------
     def kill_companion(self, procs: VehicleProcs) -> None:
         """The companion dies at once (SIGKILL): no goodbye, no closing of anything."""

@@ -125,13 +125,19 @@ def _log_figures(review: FlightReview, waypoints: list[MissionWaypoint]) -> dict
             "armed": bool(mode["armed"][-1]),
             "landed": bool(mode["landed"][-1]) if "landed" in mode else None,
         }
-    final_home_distance = None
-    if review.truth is not None and len(review.truth):
-        final_home_distance = _finite(float(np.hypot(*review.truth.ned_m[-1, :2])))
+    final_home_distance = None  # from the true take-off point, in the simulator's frame
+    if log.has("truth"):
+        last_ned = np.asarray(log.topic("truth")["pos_ned_m"], dtype=float)[-1]
+        final_home_distance = _finite(float(np.hypot(last_ned[0], last_ned[1])))
     reached_t, reached_seq = metrics.reached_items(
         [e.t_s for e in review.events], [e.text for e in review.events]
     )
+    sim_events = [e for e in review.events if e.source == "sim"]
+    t0_s = log.t0_us / 1e6  # review times are from the log's first time_us: back to sim time
     return {
+        "hard_landings_s": [
+            round(e.t_s + t0_s, 3) for e in sim_events if e.text.startswith("HARD LANDING")
+        ],
         "mission_time_s": figures["mission_time_s"],
         "attitude_rmse_deg": {
             axis: attitude.get(f"{axis}_deg") for axis in ("roll", "pitch", "yaw")
@@ -143,7 +149,7 @@ def _log_figures(review: FlightReview, waypoints: list[MissionWaypoint]) -> dict
         "waypoint_errors_m": arrival_errors_m(log, waypoints),
         "waypoints_reached": sorted({int(s) for s in reached_seq}),
         "failsafes": [f["name"] for f in figures["failsafes"]],
-        "failsafe_times_s": [f["t_s"] for f in figures["failsafes"]],
+        "failsafe_times_s": [round(f["t_s"] + t0_s, 3) for f in figures["failsafes"]],
         "final_mode": last_mode,
         "landed_disarmed": last_mode is not None
         and last_mode["landed"] is True
@@ -190,6 +196,7 @@ def vehicle_summary(
         "waypoints_reached": [],
         "failsafes": [],
         "failsafe_times_s": [],
+        "hard_landings_s": [],
         "final_mode": None,
         "landed_disarmed": None,
         "final_home_distance_m": None,
@@ -197,6 +204,7 @@ def vehicle_summary(
         "gcs_error": outcome.gcs_error or None,
         "companion_killed_at_s": outcome.companion_killed_at_s,
         "sim_reported_silence": outcome.sim_reported_silence,
+        "harness": outcome.harness,
         "estimator": stack.estimator,
         "sensor_profile": stack.sensor_profile,
         "gps_profile": stack.gps_profile,
@@ -222,6 +230,8 @@ def vehicle_summary(
         summary.update(_log_figures(review, waypoints))
     except (LogError, ValueError) as error:
         summary["log_error"] = str(error)
+    if not summary["completed"] and summary["failsafes"]:
+        summary["reason"] += f" (failsafes fired: {', '.join(summary['failsafes'])})"
     return summary
 
 
@@ -254,7 +264,12 @@ def summary_lines(summary: dict) -> list[str]:
         f"RMSE {_number(summary['cross_track_rmse_m'])} m",
         f"  waypoint arrival errors (m): {errors or 'none'}",
         f"  failsafes: {', '.join(summary['failsafes']) or 'none'}; "
-        f"landed and disarmed: {'yes' if summary['landed_disarmed'] else 'no'}",
+        f"landed and disarmed: {'yes' if summary['landed_disarmed'] else 'no'}"
+        + (
+            f"; hard landings: {len(summary['hard_landings_s'])}"
+            if summary["hard_landings_s"]
+            else ""
+        ),
         f"  log {summary['log_path']}"
         + ("" if summary["log_complete"] in (True, None) else " (cut short)"),
         f"  report {summary['report_path']}",
