@@ -34,7 +34,6 @@ import time
 import types
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -51,20 +50,34 @@ UNSIGNED_ALLOWED = frozenset(
 REASONS = ("unsigned", "bad_signature", "replay", "stale")
 
 
-@dataclass(frozen=True)
 class SigningKey:
-    """A 32-byte secret; shown only as a fingerprint (the first 8 hex of its SHA-256)."""
+    """A 32-byte secret; shown only as a fingerprint (the first 8 hex of its SHA-256).
 
-    secret: bytes = field(repr=False)
+    Deliberately not a dataclass: generic printers (`dataclasses.asdict`, pretty
+    printers that walk dataclass fields) would show the bytes.
+    """
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.secret, bytes) or len(self.secret) != KEY_BYTES:
-            size = len(self.secret) if isinstance(self.secret, bytes) else type(self.secret)
+    __slots__ = ("_secret",)
+
+    def __init__(self, secret: bytes) -> None:
+        if not isinstance(secret, bytes) or len(secret) != KEY_BYTES:
+            size = len(secret) if isinstance(secret, bytes) else type(secret).__name__
             raise ValueError(f"a signing key is {KEY_BYTES} bytes, got {size}")
+        self._secret = secret
+
+    @property
+    def secret(self) -> bytes:
+        return self._secret
 
     @property
     def fingerprint(self) -> str:
-        return hashlib.sha256(self.secret).hexdigest()[:8]
+        return hashlib.sha256(self._secret).hexdigest()[:8]
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, SigningKey) and hmac.compare_digest(self._secret, other._secret)
+
+    def __hash__(self) -> int:
+        return hash(self._secret)
 
     def __repr__(self) -> str:
         return f"SigningKey(fingerprint={self.fingerprint!r})"
