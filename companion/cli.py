@@ -101,6 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ENDPOINT",
         help="Zenoh endpoint to listen on (repeatable)",
     )
+    p.add_argument(
+        "--zenoh-mode",
+        choices=("peer", "client"),
+        default="peer",
+        help="Zenoh session mode: peer (default) or client, to reach a recorder or ground "
+        "station on another machine through a router (quad-logs router; docs/FLEETS.md)",
+    )
     p.add_argument("--no-zenoh", action="store_true", help="publish no internal telemetry")
     p.add_argument(
         "--mission",
@@ -145,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.calibrate_mag is not None:
         return _calibrate_mag(args.calibrate_mag, args.params)
+    from zenoh import ZError
+
     from companion.service import CompanionService, ServiceConfig
     from companion.telemetry import make_telemetry
 
@@ -174,9 +183,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not args.no_zenoh:
             config.telemetry = make_telemetry(args.vehicle_id, connect=args.zenoh_connect,
-                                              listen=args.zenoh_listen)  # fmt: skip
+                                              listen=args.zenoh_listen,
+                                              mode=args.zenoh_mode)  # fmt: skip
         service = CompanionService(config, log=lambda t: print(t, file=sys.stderr, flush=True))
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, ZError) as exc:  # ZError: say, a client with no router up
         print(f"quad-companion: error: {exc}", file=sys.stderr)
         return 2
 

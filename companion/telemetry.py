@@ -24,8 +24,11 @@ SEVERITY = {
 
 
 class ZenohTelemetry:
-    def __init__(self, vehicle_id: str, *, connect: list[str], listen: list[str]) -> None:
-        self.session = open_session(connect=connect or None, listen=listen or None)
+    def __init__(
+        self, vehicle_id: str, *, connect: list[str], listen: list[str], mode: str = "peer"
+    ) -> None:
+        # mode "client": through a Zenoh router only (fleets across machines, docs/FLEETS.md)
+        self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
         self.pub = TelemetryPublisher(self.session, vehicle_id)
         self._last_control = -1
         self._last_mode: tuple | None = None
@@ -157,5 +160,7 @@ def _version() -> str:
         return "unknown"
 
 
-def make_telemetry(vehicle_id: str, *, connect: list[str], listen: list[str]) -> ZenohTelemetry:
-    return ZenohTelemetry(vehicle_id, connect=connect, listen=listen)
+def make_telemetry(
+    vehicle_id: str, *, connect: list[str], listen: list[str], mode: str = "peer"
+) -> ZenohTelemetry:
+    return ZenohTelemetry(vehicle_id, connect=connect, listen=listen, mode=mode)

@@ -14,6 +14,8 @@ import threading
 import time
 from pathlib import Path
 
+import zenoh
+
 from logs import bus, review_cli
 from logs.errors import LogFileError, StorageError
 from logs.info import format_info, info_dict, read_info
@@ -46,6 +48,13 @@ def _parser() -> argparse.ArgumentParser:
         help=f"Zenoh endpoints to connect to (default {bus.DEFAULT_ENDPOINT} unless --listen)",
     )
     record.add_argument("--listen", nargs="+", metavar="EP", help="Zenoh endpoints to listen on")
+    record.add_argument(
+        "--mode",
+        choices=bus.SESSION_MODES,
+        default="peer",
+        help="Zenoh session mode: peer (default) or client, to reach vehicles on other "
+        "machines through a router (quad-logs router; docs/FLEETS.md)",
+    )
     record.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     record.add_argument(
         "--meta",
@@ -73,6 +82,21 @@ def _parser() -> argparse.ArgumentParser:
     rec = sub.add_parser("recover", help="rewrite a truncated log as a complete file")
     rec.add_argument("file", type=Path)
     rec.add_argument("--out", type=Path, metavar="FILE", help="default <stem>.recovered.mcap")
+    router = sub.add_parser(
+        "router",
+        help="a Zenoh router for fleets across machines (docs/FLEETS.md)",
+        description="Run a Zenoh router until Ctrl-C: clients on any machine that connect "
+        "to it reach each other through it.",
+    )
+    router.add_argument(
+        "--listen",
+        nargs="+",
+        default=[bus.DEFAULT_ENDPOINT],
+        metavar="EP",
+        help=f"endpoints to listen on (default {bus.DEFAULT_ENDPOINT}; a LAN address such "
+        "as tcp/192.168.1.10:7447 serves other machines)",
+    )
+    router.add_argument("--connect", nargs="+", default=[], metavar="EP", help="other routers")
     review_cli.add_commands(sub)  # report, export, convert, replay, tune
     return parser
 
@@ -104,7 +128,11 @@ def _record(args: argparse.Namespace) -> int:
     connect = args.connect
     if connect is None and args.listen is None:
         connect = [bus.DEFAULT_ENDPOINT]
-    session = bus.open_session(connect=connect, listen=args.listen)
+    try:
+        session = bus.open_session(connect=connect, listen=args.listen, mode=args.mode)
+    except zenoh.ZError as error:  # a client whose router is not up
+        print(f"quad-logs: cannot open the Zenoh session: {error}", file=sys.stderr)
+        return EXIT_USAGE
     try:
         recorder = Recorder(session=session, config=config)
         try:
@@ -138,6 +166,17 @@ def _info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _router(args: argparse.Namespace) -> int:
+    from logs.router import serve
+
+    try:
+        serve(listen=args.listen, connect=args.connect, out=lambda line: print(line, flush=True))
+    except zenoh.ZError as error:  # a port taken, an address not ours
+        print(f"quad-logs: cannot start the router: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_OK
+
+
 def _recover(args: argparse.Namespace) -> int:
     result = recover(args.file, args.out)
     how = "was complete" if result.source_complete else f"stopped at: {result.stopped_at}"
@@ -150,7 +189,8 @@ def _recover(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    commands = {"record": _record, "info": _info, "recover": _recover, **review_cli.COMMANDS}
+    commands = {"record": _record, "info": _info, "recover": _recover, "router": _router,
+                **review_cli.COMMANDS}  # fmt: skip
     command = commands[args.command]
     try:
         return command(args)
