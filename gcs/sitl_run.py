@@ -11,7 +11,8 @@ and disarmed: the mission counts as completed if the vehicle then reports it com
 With ``autostart_s`` the companion arms and starts the mission itself at that simulated
 time (the timing of fault windows is then the same from run to run); the keeper is the
 ground station from the start. A ``companion-kill`` fault kills the companion at its
-simulated time, and the run ends once the simulator has reported the silence. Every run
+simulated time, and the run ends a few seconds after the simulator has reported the
+silence (holding the last command, in real time). Every run
 ends by ``max_sim_s`` of simulated time at the latest.
 """
 
@@ -33,6 +34,7 @@ ARM_TRIES = 3
 ARM_RETRY_S = 5.0  # simulated seconds between tries
 AUTOSTART_GRACE_S = 60.0  # simulated seconds after autostart_s for the vehicle to arm
 SILENCE_WAIT_S = 20.0  # wall seconds for the simulator to report a killed companion
+RUN_ON_S = 3.0  # wall seconds the simulator runs on after that, for the log to show it
 KEEPER_GRACE_S = 3.0  # wall seconds for the keeper to hear "complete" after the landing
 SIM_SILENCE = "no actuator answer"
 
@@ -162,13 +164,20 @@ class VehicleFlight:
                     self.fly.stop()
                 self._enter("killed")
         if self.state == "killed":
-            silence = any(SIM_SILENCE in line for line in procs.sim.lines)
-            if silence or time.monotonic() - self._state_since_wall > SILENCE_WAIT_S:
-                self.outcome.sim_reported_silence = silence
-                self._finish(
-                    completed=False,
-                    reason=f"companion killed at t={self.outcome.companion_killed_at_s:.2f} s",
-                )
+            if not self.outcome.sim_reported_silence:
+                silence = any(SIM_SILENCE in line for line in procs.sim.lines)
+                if silence:
+                    self.outcome.sim_reported_silence = True
+                    self._enter("killed")  # restart the clock: now let it run on
+                    return
+                if time.monotonic() - self._state_since_wall <= SILENCE_WAIT_S:
+                    return
+            elif time.monotonic() - self._state_since_wall <= RUN_ON_S:
+                return
+            self._finish(
+                completed=False,
+                reason=f"companion killed at t={self.outcome.companion_killed_at_s:.2f} s",
+            )
             return
         if not procs.sim.running():
             self._finish(completed=False, reason=f"the simulator exited ({procs.sim.returncode})")

@@ -126,9 +126,15 @@ class Stack:
             ),
             log_path=cfg.out_dir / "recorder.log",
         )  # fmt: skip
-        self.recorder.wait_for(r"^recording ", READY_TIMEOUT_S)
+        # The simulators start meanwhile: their Zenoh sessions retry the recorder's
+        # endpoint until it listens, and they publish nothing before their companion talks.
         for index in range(cfg.vehicles):
-            self._start_vehicle(index)
+            self._launch_sim(index)
+        self.recorder.wait_for(r"^recording ", READY_TIMEOUT_S)
+        for procs in self.vehicles:
+            self._launch_companion(procs)
+        for procs in self.vehicles:
+            self._connect(procs)
 
     def _sim_args(self, vehicle_id: str, seed: int) -> list[str]:
         cfg = self.config
@@ -144,7 +150,10 @@ class Stack:
             args += ["--wind", cfg.wind]
         return args + list(cfg.faults.sim_args)
 
-    def _start_vehicle(self, index: int) -> VehicleProcs:
+    def _suffix(self, procs: VehicleProcs) -> str:
+        return "" if self.config.vehicles == 1 else f"_{procs.vehicle_id}"
+
+    def _launch_sim(self, index: int) -> None:
         cfg = self.config
         vehicle_id, sysid = str(index + 1), index + 1
         suffix = "" if cfg.vehicles == 1 else f"_{vehicle_id}"
@@ -153,9 +162,13 @@ class Stack:
             python_command("sim.cli", *self._sim_args(vehicle_id, cfg.seed + index)),
             log_path=cfg.out_dir / f"sim{suffix}.log",
         )
-        procs = VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim)
-        self.vehicles.append(procs)  # now, so that stop() finds it if what follows fails
-        sim_port = int(sim.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)", READY_TIMEOUT_S)[1])
+        self.vehicles.append(VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim))
+
+    def _launch_companion(self, procs: VehicleProcs) -> None:
+        cfg = self.config
+        vehicle_id, sysid, suffix = procs.vehicle_id, procs.sysid, self._suffix(procs)
+        ready = procs.sim.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)", READY_TIMEOUT_S)
+        sim_port = int(ready[1])
         gcs_urls = ["udpin:127.0.0.1:0", *cfg.extra_gcs_urls]
         companion_args = [
             "--sim", f"udpout:127.0.0.1:{sim_port}",
@@ -179,11 +192,16 @@ class Stack:
             python_command("companion.cli", *companion_args),
             log_path=cfg.out_dir / f"companion{suffix}.log",
         )
+
+    def _connect(self, procs: VehicleProcs) -> None:
+        """Wait for the companion's ground-station port; the harness's own helpers."""
+        cfg = self.config
+        index = procs.sysid - 1
         ready = procs.companion.wait_for(
             r"ground station udpin:127\.0\.0\.1:0 \(local 127\.0\.0\.1:(\d+)\)", READY_TIMEOUT_S
         )
         procs.companion_gcs_port = int(ready[1])
-        procs.watch = BusWatch(connect=[self.zenoh_endpoint], vehicle_id=vehicle_id)
+        procs.watch = BusWatch(connect=[self.zenoh_endpoint], vehicle_id=procs.vehicle_id)
         faults = cfg.faults
         if faults.needs_relay:
             relay_config = RelayConfig(
@@ -201,7 +219,6 @@ class Stack:
             procs.garbage = GarbageInjector(
                 port=procs.companion_gcs_port, rate_hz=faults.garbage_rate_hz, seed=cfg.seed
             ).start()
-        return procs
 
     def processes(self) -> str:
         """'recorder PID, sim PID, companion PID, ...': what the stack runs now."""

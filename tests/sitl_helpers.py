@@ -1,0 +1,106 @@
+"""Running ``quad-sitl run`` from the SITL tests: a real process, its summary JSON, the log.
+
+The tests fly short missions (a take-off to 10 m and three waypoints 50 m apart, then
+return and land: about 80 s of simulated flight) with the IMU at the report's 50 Hz in
+lockstep, which the whole stack runs at about 10x real time on the 2-core CI machine;
+only the README command flies the default survey at the default 250 Hz.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from companion.geodesy import geodetic2ned
+from gcs.missions import write_mission
+from gcs.sitl_missions import mission_from_ne
+from logs.reader import FlightLog, interp, read_log
+
+TEST_IMU_HZ = "50"
+SHORT_POINTS_NE_M = ((0.0, 50.0), (50.0, 50.0), (50.0, 0.0))  # east, north, west legs
+SHORT_ALT_M = 10.0
+SHORT_RADIUS_M = 2.0
+RUN_TIMEOUT_S = 240.0  # wall seconds for one run, start to summary
+
+
+def short_mission(tmp_path: Path) -> Path:
+    path = tmp_path / "short.waypoints"
+    mission = mission_from_ne(SHORT_POINTS_NE_M, alt_m=SHORT_ALT_M, radius_m=SHORT_RADIUS_M)
+    write_mission(mission, path)
+    return path
+
+
+def run_sitl(spawn, tmp_path: Path, *args: str, timeout_s: float = RUN_TIMEOUT_S):
+    """(summary dict, Proc) of ``quad-sitl run ARGS`` (the summary of vehicle 1)."""
+    out = tmp_path / "run"
+    summary_path = tmp_path / "summary.json"
+    proc = spawn(
+        [sys.executable, "-m", "gcs.sitl", "run", "--out", str(out), "--summary-json",
+         str(summary_path), *args]
+    )  # fmt: skip
+    code = proc.popen.wait(timeout_s)
+    proc.wait_for(r"report ", timeout_s=10)  # the output thread has caught up
+    assert summary_path.exists(), f"exit {code}, no summary; output:\n{proc.output[-4000:]}"
+    return json.loads(summary_path.read_text()), proc
+
+
+def describe(summary: dict) -> str:
+    """What a failed assertion should show: the outcome and the figures."""
+    keys = (
+        "completed", "reason", "gcs_error", "failsafes", "failsafe_times_s",
+        "waypoints_reached", "waypoint_errors_m", "waypoint_radii_m", "kf_h_rmse_m",
+        "gps_h_rmse_m", "cross_track_max_m", "attitude_rmse_deg", "landed_disarmed",
+        "final_mode", "final_home_distance_m", "mission_time_s", "speedup", "log_path",
+    )  # fmt: skip
+    return json.dumps({k: summary.get(k) for k in keys}, indent=1)
+
+
+def flight_log(summary: dict) -> FlightLog:
+    topics = ["truth", "estimate/attitude", "estimate/position", "sensors/gps", "mode", "event"]
+    return read_log(summary["log_path"], topics=topics, partial=True)
+
+
+def events(log: FlightLog) -> list[tuple[float, str, str]]:
+    """(time_us / 1e6, source, text) of every event: sim seconds, as the fault windows."""
+    ev = log.topic("event")
+    return [(t / 1e6, str(s), str(x)) for t, s, x in zip(ev.time_us, ev["source"], ev["text"],
+                                                        strict=True)]  # fmt: skip
+
+
+def truth_between(log: FlightLog, start_s: float, end_s: float) -> np.ndarray:
+    """The simulator's true NED positions (about the take-off point) in [start_s, end_s]."""
+    truth = log.topic("truth")
+    t = truth.time_us / 1e6
+    return np.asarray(truth["pos_ned_m"], dtype=float)[(t >= start_s) & (t <= end_s)]
+
+
+def gps_north_error_m(log: FlightLog, start_s: float, end_s: float) -> np.ndarray:
+    """North offset of the raw GPS fixes from truth, metres, for fixes in [start_s, end_s]."""
+    truth, gps = log.topic("truth"), log.topic("sensors/gps")
+    t = gps.time_us / 1e6
+    keep = (t >= start_s) & (t <= end_s)
+    at = [interp(gps.t_s[keep], truth.t_s, truth[name]) for name in
+          ("lat_deg", "lon_deg", "alt_msl_m")]  # fmt: skip
+    north_m, _, _ = geodetic2ned(
+        gps["lat_deg"][keep], gps["lon_deg"][keep], gps["alt_msl_m"][keep], *at
+    )
+    return np.asarray(north_m, dtype=float)
+
+
+def assert_waypoints_reached(summary: dict) -> None:
+    """Every waypoint reported reached, and truly near it when it was.
+
+    The vehicle moves on when its *estimate* is within the acceptance radius, so at that
+    moment the true distance is the radius plus the estimate's error along the line of
+    sight: it is bounded by the radius plus three times the filter's horizontal RMSE of
+    the same run (3 sigma), not by the radius alone.
+    """
+    detail = describe(summary)
+    assert set(summary["waypoint_seqs"]) <= set(summary["waypoints_reached"]), detail
+    allowance_m = 3.0 * summary["kf_h_rmse_m"]
+    for error, radius in zip(summary["waypoint_errors_m"], summary["waypoint_radii_m"],
+                             strict=True):  # fmt: skip
+        assert error is not None and error <= radius + allowance_m, detail

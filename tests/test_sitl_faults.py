@@ -1,0 +1,135 @@
+"""Faults injected into whole-stack flights of the short test mission (``sitl_helpers``).
+
+Faults in the flight itself use ``--autostart 10``: the companion starts the mission at
+10 s of simulated time, so the timeline is the same in every run: take-off to 10 m until
+about 17 s, the east leg until about 30 s, the north leg until 43 s, the west leg until
+56 s, then return and land. Faults of the ground-station link fly with ``quad-gcs fly``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sitl_helpers import (
+    TEST_IMU_HZ,
+    assert_waypoints_reached,
+    describe,
+    events,
+    flight_log,
+    gps_north_error_m,
+    run_sitl,
+    short_mission,
+    truth_between,
+)
+
+AUTOSTART = ("--autostart", "10")
+WIND_CROSS_TRACK_MAX_M = 5.0  # the stated bound with 5 m/s of wind and gusts
+HOME_LANDING_RADIUS_M = 3.0  # "lands at home": within this of the take-off point
+
+
+def _run(spawn, tmp_path, *args):
+    mission = str(short_mission(tmp_path))
+    return run_sitl(spawn, tmp_path, "--mission", mission, "--imu-hz", TEST_IMU_HZ, *args)
+
+
+def test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes(spawn, tmp_path):
+    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gps-loss:20:30")
+    detail = describe(summary)
+    assert summary["completed"] is True, detail
+    assert "gps" in summary["failsafes"] and "position" not in summary["failsafes"], detail
+    log = flight_log(summary)
+    texts = [(t, x) for t, source, x in events(log) if source == "companion"]
+    assert any(20 <= t < 30 and x.startswith("FAILSAFE gps") for t, x in texts), texts
+    assert any(t >= 30 and x.startswith("GPS regained: resuming mission") for t, x in texts)
+    held = truth_between(log, 25.0, 30.0)[:, :2]
+    assert np.max(np.linalg.norm(held - held[0], axis=1)) < 3.0, detail  # it held still
+    assert_waypoints_reached(summary)
+
+
+def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(spawn, tmp_path):
+    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gps-loss:20:1000",
+                      "--max-sim-time", "400")  # fmt: skip
+    detail = describe(summary)
+    assert "position" in summary["failsafes"], detail
+    assert summary["completed"] is False, detail
+    assert summary["landed_disarmed"] is True, detail
+    log = flight_log(summary)
+    landing = [t for t, s, x in events(log) if s == "companion" and "-> land" in x]
+    assert landing and landing[0] > 20.0, detail
+
+
+def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(spawn, tmp_path):
+    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gps-glitch:20:25")
+    detail = describe(summary)
+    assert summary["completed"] is True, detail
+    log = flight_log(summary)
+    assert np.median(gps_north_error_m(log, 20.0, 25.0)) > 40.0  # the fixes did jump
+    # the east leg (until about 30 s): a glitch followed would pull the true path 50 m
+    # south of its line
+    north_m = truth_between(log, 20.0, 29.0)[:, 0]
+    assert np.max(np.abs(north_m - north_m[0])) <= 2.0, detail
+    position = log.topic("estimate/position")
+    t = position.time_us / 1e6
+    estimate_north_m = np.asarray(position["pos_ned_m"], dtype=float)[(t >= 20) & (t <= 25), 0]
+    assert np.max(np.abs(estimate_north_m - north_m[0])) < 25.0, detail  # not followed
+
+
+def test_losing_the_ground_station_link_returns_and_lands_at_home(spawn, tmp_path):
+    # the companion's failsafe counts wall seconds; 2 s (of 1 Hz heartbeats) is about
+    # 20 simulated seconds here, so that it fires on the north or west leg
+    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gcs-loss:20",
+                      "--param", "FS_GCS_TIMEOUT=2")  # fmt: skip
+    detail = describe(summary)
+    assert "gcs" in summary["failsafes"], detail
+    log = flight_log(summary)
+    fired = [t for t, s, x in events(log) if s == "companion" and x.startswith("FAILSAFE gcs")]
+    returned = [t for t, s, x in events(log) if s == "companion" and "-> return" in x]
+    assert fired and fired[0] > 20.0, detail  # not before the link was cut
+    assert returned and returned[0] >= fired[0], detail
+    assert summary["completed"] is False, detail  # the return cut the mission short
+    assert summary["landed_disarmed"] is True, detail
+    assert summary["final_home_distance_m"] <= HOME_LANDING_RADIUS_M, detail
+
+
+def test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission(spawn, tmp_path):
+    summary, _ = _run(spawn, tmp_path, "--fault", "gcs-drop:0.2")
+    detail = describe(summary)
+    assert summary["completed"] is True, detail
+    assert summary["landed_disarmed"] is True, detail
+    assert summary["harness"]["relay"]["dropped_up"] > 0, summary["harness"]
+
+
+def test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_stop_the_mission(
+    spawn, tmp_path
+):
+    summary, _ = _run(spawn, tmp_path, "--fault", "gcs-garbage:1000")
+    detail = describe(summary)
+    assert summary["completed"] is True, detail
+    assert summary["landed_disarmed"] is True, detail
+    rate_hz = summary["harness"]["garbage_sent"] / summary["wall_time_s"]
+    assert rate_hz > 800, summary["harness"]
+
+
+def test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds(spawn, tmp_path):
+    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "companion-kill:35")
+    detail = describe(summary)
+    assert summary["reason"].startswith("companion killed at t="), detail
+    killed_s = summary["companion_killed_at_s"]
+    assert 35.0 <= killed_s < 37.0, detail
+    assert summary["sim_reported_silence"] is True, detail
+    sim_output = (tmp_path / "run" / "sim.log").read_text()
+    assert "no actuator answer" in sim_output and "holding the last command" in sim_output
+    log = flight_log(summary)
+    assert log.complete, log.stopped_at
+    last_estimate_s = log.topic("estimate/attitude").time_us[-1] / 1e6
+    assert killed_s - 1.0 <= last_estimate_s <= killed_s + 0.5, (last_estimate_s, killed_s)
+    assert log.topic("truth").time_us[-1] / 1e6 > killed_s + 1.0  # the simulator ran on
+
+
+def test_5_m_s_of_wind_with_gusts_keeps_the_cross_track_within_the_bound(spawn, tmp_path):
+    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--wind", "0,5:1.5", "--fault",
+                      "gust:30:40")  # fmt: skip
+    detail = describe(summary)
+    assert summary["completed"] is True, detail
+    assert summary["landed_disarmed"] is True, detail
+    assert summary["cross_track_max_m"] <= WIND_CROSS_TRACK_MAX_M, detail
+    assert_waypoints_reached(summary)
