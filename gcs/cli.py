@@ -184,6 +184,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="every vehicle heard on the link, one line each (a udpin link that several "
         "vehicles send to); with --watch, one block every second",
     )
+    status.add_argument(
+        "--zenoh",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="with --all: read the vehicles' own telemetry from the Zenoh bus at ENDPOINT "
+        "(e.g. a router's, tcp/192.168.1.10:7447) instead of MAVLink; repeatable",
+    )
+    status.add_argument(
+        "--zenoh-mode",
+        choices=("peer", "client"),
+        default="client",
+        help="with --zenoh: the session mode (default client: through a router)",
+    )
     status.add_argument("--watch", action="store_true", help="print a line every second")
     status.add_argument(
         "--count",
@@ -432,6 +446,10 @@ def _report(text: str) -> None:
 
 
 def _status(args: argparse.Namespace) -> int:
+    if args.zenoh is not None:
+        if not args.all:
+            raise ValueError("--zenoh reads the whole fleet: use it with status --all")
+        return _status_bus(args)
     if not args.all:
         return _with_link(_status_one)(args)
     link = _open_link(args, wait=False)
@@ -441,6 +459,32 @@ def _status(args: argparse.Namespace) -> int:
         raise _hinted(link, error) from None
     finally:
         link.close()
+
+
+def _status_bus(args: argparse.Namespace) -> int:
+    from zenoh import ZError
+
+    from gcs.fleet_bus import bus_fleet_json, bus_fleet_text, collect_bus_fleet
+
+    printed = 0
+    try:
+        while True:
+            duration_s = 1.0 if args.watch else min(2.0, args.timeout)
+            try:
+                fleet = collect_bus_fleet(
+                    connect=args.zenoh, mode=args.zenoh_mode, duration_s=duration_s
+                )
+            except ZError as error:  # a client whose router is not up
+                raise LinkTimeout(f"cannot reach the Zenoh bus at {args.zenoh}: {error}") from None
+            if not fleet and not args.watch:
+                raise LinkTimeout(f"no vehicle on the Zenoh bus at {', '.join(args.zenoh)}")
+            text = bus_fleet_json(fleet) if args.json else bus_fleet_text(fleet)
+            _report(json.dumps(json.loads(text)) if args.json and args.watch else text)
+            printed += 1
+            if not args.watch or (args.count is not None and printed >= args.count):
+                return EXIT_OK
+    except KeyboardInterrupt:
+        return EXIT_OK
 
 
 def _status_all(link: Link, args: argparse.Namespace) -> int:

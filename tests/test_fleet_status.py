@@ -1,4 +1,5 @@
-"""`quad-gcs status --all`: every vehicle that sends to one ground-station port."""
+"""`quad-gcs status --all`: every vehicle that sends to one ground-station port, or
+that publishes on the Zenoh bus (through a router)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import json
 import socket
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -82,3 +84,62 @@ def test_status_all_with_no_vehicle_exits_3():
         timeout=60,
     )
     assert result.returncode == 3 and "no vehicle heartbeat" in result.stderr
+
+
+def test_status_all_from_the_zenoh_bus_through_a_router_lists_every_vehicle():
+    from logs import bus
+    from logs.router import open_router
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    router = open_router(listen=[endpoint])
+    session = bus.open_session(connect=[endpoint], mode="client")
+    stop = threading.Event()
+
+    def publish() -> None:
+        pubs = {vid: bus.TelemetryPublisher(session, vid) for vid in ("1", "2", "10")}
+        t_us = 0
+        while not stop.wait(0.05):
+            t_us += 50_000
+            for vid, pub in pubs.items():
+                pub.publish("mode", {"mode": f"m{vid}", "armed": vid == "2", "landed": vid != "2"},
+                            time_us=t_us)  # fmt: skip
+                pub.publish("estimate/position", {"lat_deg": 51.0 + int(vid), "lon_deg": -8.0,
+                            "alt_m": 20.0, "position_valid": True}, time_us=t_us)  # fmt: skip
+        for pub in pubs.values():
+            pub.close()
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+        result = subprocess.run(
+            [str(QUAD_GCS), "status", "--all", "--zenoh", endpoint, "--json"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    finally:
+        stop.set()
+        thread.join(5)
+        session.close()
+        router.close()
+    assert result.returncode == 0, result.stderr
+    vehicles = json.loads(result.stdout)["vehicles"]
+    assert [v["vehicle_id"] for v in vehicles] == ["1", "2", "10"]
+    assert [v["mode"] for v in vehicles] == ["m1", "m2", "m10"]
+    assert [v["armed"] for v in vehicles] == [False, True, False]
+    assert [v["lat_deg"] for v in vehicles] == [52.0, 53.0, 61.0]
+
+
+def test_status_all_from_the_zenoh_bus_with_no_router_exits_3():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    result = subprocess.run(
+        [str(QUAD_GCS), "status", "--all", "--zenoh", endpoint],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 3 and "cannot reach the Zenoh bus" in result.stderr
