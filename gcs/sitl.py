@@ -166,6 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--summary-json", type=Path, metavar="FILE", help="also write the summary as JSON to FILE"
     )
     run.add_argument("--quiet", action="store_true", help="print only the summary")
+    run.add_argument(
+        "--no-report",
+        dest="report",
+        action="store_false",
+        help="skip quad-logs report (HTML and figures, a few seconds); report.md is written",
+    )
 
     up = sub.add_parser(
         "up",
@@ -230,7 +236,7 @@ def _stack_config(args: argparse.Namespace, out_dir: Path, **kw) -> StackConfig:
 
 def _run(args: argparse.Namespace) -> int:
     from gcs.sitl_run import ARM_AFTER_S, RunConfig, Terminated, run_mission
-    from gcs.sitl_summary import report_markdown, summary_lines, vehicle_summary
+    from gcs.sitl_summary import log_report, report_markdown, summary_lines, vehicle_summary
 
     faults = parse_faults(args.fault)
     out_dir = _out_dir(args)
@@ -263,20 +269,28 @@ def _run(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, Terminated):
         print("quad-sitl: interrupted while starting; everything stopped", file=sys.stderr)
         return EXIT_INTERRUPTED
-    report_path = out_dir / "report.md"
-    summaries = [
-        vehicle_summary(
+    summary_md = out_dir / "report.md"
+    summaries = []
+    for outcome in result.outcomes:
+        log_path = result.log_paths.get(outcome.vehicle_id)
+        report_path, report_error = summary_md, None
+        if args.report and log_path is not None:
+            suffix = "" if len(result.outcomes) == 1 else f"_{outcome.vehicle_id}"
+            report_path, report_error = log_report(
+                log_path, mission_path, out_dir / f"report{suffix}"
+            )
+        summary = vehicle_summary(
             config=config,
             mission=mission,
             outcome=outcome,
-            log_path=result.log_paths.get(outcome.vehicle_id),
-            report_path=report_path,
+            log_path=log_path,
+            report_path=report_path or summary_md,
             total_wall_s=result.total_wall_s,
         )
-        for outcome in result.outcomes
-    ]
+        summary["report_error"] = report_error
+        summaries.append(summary)
     processes = sorted(p.name for p in out_dir.glob("*.log"))
-    report_path.write_text(report_markdown(summaries, processes=processes), encoding="utf-8")
+    summary_md.write_text(report_markdown(summaries, processes=processes), encoding="utf-8")
     document = summaries[0] if len(summaries) == 1 else {
         "completed": all(s["completed"] for s in summaries), "vehicles": summaries,
     }  # fmt: skip

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +26,7 @@ from logs.errors import LogError
 from logs.reader import FlightLog, read_log
 from logs.review import FlightReview, flight_metrics, review_flight
 
+REPORT_TIMEOUT_S = 300.0
 DEFAULT_RADIUS_M = 1.0  # the companion's WPNAV_RADIUS default, for items that set none
 SUMMARY_TOPICS = ("truth", "estimate/attitude", "estimate/position", "sensors/gps", "mode",
                   "event")  # fmt: skip
@@ -87,6 +90,23 @@ def arrival_errors_m(log: FlightLog, waypoints: list[MissionWaypoint]) -> list[f
     times = [first.get(w.seq, math.nan) for w in waypoints]
     errors = metrics.waypoint_errors_m(truth.t_s, ned, targets, times)
     return [_finite(float(e)) for e in errors]
+
+
+def log_report(log_path: Path, mission_path: Path, out_dir: Path) -> tuple[Path | None, str | None]:
+    """``quad-logs report`` of one log, as a process: (report.html, None) or (None, why)."""
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "logs.cli", "report", str(log_path), "--mission",
+             str(mission_path), "--out", str(out_dir), "--partial"],
+            capture_output=True, text=True, timeout=REPORT_TIMEOUT_S,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        return None, f"quad-logs report took more than {REPORT_TIMEOUT_S:g} s"
+    html_path = out_dir / "report.html"
+    if result.returncode != 0 or not html_path.exists():
+        lines = (result.stderr or result.stdout).strip().splitlines()
+        return None, f"quad-logs report exited {result.returncode}: {lines[-1] if lines else ''}"
+    return html_path, None
 
 
 def _finite(value) -> float | None:

@@ -26,25 +26,77 @@ SHORT_RADIUS_M = 2.0
 RUN_TIMEOUT_S = 240.0  # wall seconds for one run, start to summary
 
 
-def short_mission(tmp_path: Path) -> Path:
+def short_mission(tmp_path: Path, points_ne_m=SHORT_POINTS_NE_M) -> Path:
     path = tmp_path / "short.waypoints"
-    mission = mission_from_ne(SHORT_POINTS_NE_M, alt_m=SHORT_ALT_M, radius_m=SHORT_RADIUS_M)
+    mission = mission_from_ne(points_ne_m, alt_m=SHORT_ALT_M, radius_m=SHORT_RADIUS_M)
     write_mission(mission, path)
     return path
 
 
-def run_sitl(spawn, tmp_path: Path, *args: str, timeout_s: float = RUN_TIMEOUT_S):
-    """(summary dict, Proc) of ``quad-sitl run ARGS`` (the summary of vehicle 1)."""
-    out = tmp_path / "run"
-    summary_path = tmp_path / "summary.json"
+def start_sitl(spawn, run_dir: Path, *args: str, report: bool = False):
+    """Start ``quad-sitl run ARGS`` writing into ``run_dir``: (Proc, summary path).
+    Without ``report`` the HTML report (about 3 s of figures) is skipped."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    summary_path = run_dir / "summary.json"
     proc = spawn(
-        [sys.executable, "-m", "gcs.sitl", "run", "--out", str(out), "--summary-json",
-         str(summary_path), *args]
+        [sys.executable, "-m", "gcs.sitl", "run", "--out", str(run_dir / "run"),
+         "--summary-json", str(summary_path), *([] if report else ["--no-report"]), *args]
     )  # fmt: skip
+    return proc, summary_path
+
+
+def finish_sitl(proc, summary_path: Path, timeout_s: float = RUN_TIMEOUT_S) -> dict:
+    """The summary of vehicle 1 once the run has ended."""
     code = proc.popen.wait(timeout_s)
     proc.wait_for(r"report ", timeout_s=10)  # the output thread has caught up
     assert summary_path.exists(), f"exit {code}, no summary; output:\n{proc.output[-4000:]}"
-    return json.loads(summary_path.read_text()), proc
+    return json.loads(summary_path.read_text())
+
+
+def run_sitl(spawn, tmp_path: Path, *args: str, report: bool = False):
+    """(summary, Proc) of one ``quad-sitl run ARGS`` in ``tmp_path``."""
+    proc, summary_path = start_sitl(spawn, tmp_path, *args, report=report)
+    return finish_sitl(proc, summary_path), proc
+
+
+def run_sitl_together(spawn, tmp_path: Path, runs: list[tuple[str, ...]]) -> list[dict]:
+    """The summaries of several runs flown at the same time (each stack is a lockstep
+    ping-pong that keeps about one core busy; the CI machine has two)."""
+    started = [start_sitl(spawn, tmp_path / f"run{i}", *args) for i, args in enumerate(runs)]
+    return [finish_sitl(proc, path) for proc, path in started]
+
+
+class RunPool:
+    """Runs flown ahead, ``width`` at a time, in the order of the tests that want them.
+
+    ``take(name)`` starts the run ``name`` if it has not started, tops the pool up with
+    the next runs in ``order``, waits for ``name`` and returns (summary, its directory).
+    Two lockstep stacks keep the two CI cores busy where one leaves one idle.
+    """
+
+    def __init__(self, *, spawn, root: Path, runs: dict, order: list[str], width: int = 2):
+        self.spawn = spawn
+        self.root = root
+        self.runs = runs  # name -> quad-sitl run arguments
+        self.order = order
+        self.width = width
+        self.started: dict[str, tuple] = {}
+
+    def _start(self, name: str) -> None:
+        self.started[name] = start_sitl(self.spawn, self.root / name, *self.runs[name])
+
+    def take(self, name: str) -> tuple[dict, Path]:
+        if name not in self.started:
+            self._start(name)
+        running = sum(1 for proc, _ in self.started.values() if proc.popen.poll() is None)
+        for other in self.order:
+            if running >= self.width:
+                break
+            if other not in self.started:
+                self._start(other)
+                running += 1
+        proc, summary_path = self.started[name]
+        return finish_sitl(proc, summary_path), self.root / name
 
 
 def describe(summary: dict) -> str:
@@ -90,17 +142,41 @@ def gps_north_error_m(log: FlightLog, start_s: float, end_s: float) -> np.ndarra
     return np.asarray(north_m, dtype=float)
 
 
-def assert_waypoints_reached(summary: dict) -> None:
-    """Every waypoint reported reached, and truly near it when it was.
+def waypoint_problems(summary: dict) -> list[str]:
+    """Why the waypoints were not all reached, and truly near when they were ([]: fine).
 
     The vehicle moves on when its *estimate* is within the acceptance radius, so at that
     moment the true distance is the radius plus the estimate's error along the line of
     sight: it is bounded by the radius plus three times the filter's horizontal RMSE of
     the same run (3 sigma), not by the radius alone.
     """
-    detail = describe(summary)
-    assert set(summary["waypoint_seqs"]) <= set(summary["waypoints_reached"]), detail
-    allowance_m = 3.0 * summary["kf_h_rmse_m"]
-    for error, radius in zip(summary["waypoint_errors_m"], summary["waypoint_radii_m"],
-                             strict=True):  # fmt: skip
-        assert error is not None and error <= radius + allowance_m, detail
+    problems = []
+    missing = set(summary["waypoint_seqs"]) - set(summary["waypoints_reached"])
+    if missing:
+        problems.append(f"waypoints never reported reached: {sorted(missing)}")
+    allowance_m = 3.0 * (summary["kf_h_rmse_m"] or 0.0)
+    for seq, error, radius in zip(summary["waypoint_seqs"], summary["waypoint_errors_m"],
+                                  summary["waypoint_radii_m"], strict=True):  # fmt: skip
+        if error is not None and error > radius + allowance_m:
+            problems.append(
+                f"waypoint {seq}: {error:.2f} m from truth when reached, more than its "
+                f"{radius:g} m radius + {allowance_m:.2f} m (3 x the filter's RMSE)"
+            )
+    return problems
+
+
+def mission_problems(summary: dict) -> list[str]:
+    """Why a nominal flight was not one ([]: completed, landed, no failsafe, waypoints)."""
+    problems = []
+    if summary["completed"] is not True:
+        problems.append(f"not completed: {summary['reason']}")
+    if summary["landed_disarmed"] is not True:
+        problems.append(f"not landed and disarmed at the end: {summary['final_mode']}")
+    if summary["failsafes"]:
+        problems.append(f"failsafes fired: {summary['failsafes']}")
+    return problems + waypoint_problems(summary)
+
+
+def assert_waypoints_reached(summary: dict) -> None:
+    problems = waypoint_problems(summary)
+    assert not problems, "\n".join(problems) + "\n" + describe(summary)

@@ -4,19 +4,22 @@ Faults in the flight itself use ``--autostart 10``: the companion starts the mis
 10 s of simulated time, so the timeline is the same in every run: take-off to 10 m until
 about 17 s, the east leg until about 30 s, the north leg until 43 s, the west leg until
 56 s, then return and land. Faults of the ground-station link fly with ``quad-gcs fly``.
+The flights are flown two at a time, ahead of the tests that read them (``RunPool``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from conftest import Proc
 from sitl_helpers import (
     TEST_IMU_HZ,
+    RunPool,
     assert_waypoints_reached,
     describe,
     events,
     flight_log,
     gps_north_error_m,
-    run_sitl,
     short_mission,
     truth_between,
 )
@@ -25,14 +28,57 @@ AUTOSTART = ("--autostart", "10")
 WIND_CROSS_TRACK_MAX_M = 5.0  # the stated bound with 5 m/s of wind and gusts
 HOME_LANDING_RADIUS_M = 3.0  # "lands at home": within this of the take-off point
 
+# test name -> the quad-sitl run arguments of its flight (besides the mission and rate)
+RUNS = {
+    "test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes": (
+        *AUTOSTART, "--fault", "gps-loss:20:30"),
+    "test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle": (
+        *AUTOSTART, "--fault", "gps-loss:20:1000", "--max-sim-time", "400"),
+    "test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump": (
+        *AUTOSTART, "--fault", "gps-glitch:20:25"),
+    # the companion's failsafe counts wall seconds; 2 s (of 1 Hz heartbeats) is about
+    # 20 simulated seconds here, so that it fires on the north or west leg
+    "test_losing_the_ground_station_link_returns_and_lands_at_home": (
+        *AUTOSTART, "--fault", "gcs-loss:20", "--param", "FS_GCS_TIMEOUT=2"),
+    "test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission": (
+        "--fault", "gcs-drop:0.2"),
+    "test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_stop_the_mission": (
+        "--fault", "gcs-garbage:1000"),
+    "test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds": (
+        *AUTOSTART, "--fault", "companion-kill:35"),
+    "test_5_m_s_of_wind_with_gusts_keeps_the_cross_track_within_the_bound": (
+        *AUTOSTART, "--wind", "0,5:1.5", "--fault", "gust:30:40"),
+}  # fmt: skip
 
-def _run(spawn, tmp_path, *args):
-    mission = str(short_mission(tmp_path))
-    return run_sitl(spawn, tmp_path, "--mission", mission, "--imu-hz", TEST_IMU_HZ, *args)
+
+@pytest.fixture(scope="module")
+def pool(request, tmp_path_factory):
+    """The flights of the selected tests, flown two at a time; all stopped at the end."""
+    procs = []
+
+    def spawn(args):
+        procs.append(Proc(args))
+        return procs[-1]
+
+    root = tmp_path_factory.mktemp("faults")
+    mission = str(short_mission(root))
+    order = [item.originalname for item in request.session.items
+             if item.module is request.module and item.originalname in RUNS]  # fmt: skip
+    runs = {name: ("--mission", mission, "--imu-hz", TEST_IMU_HZ, *args)
+            for name, args in RUNS.items()}  # fmt: skip
+    yield RunPool(spawn=spawn, root=root, runs=runs, order=order)
+    for proc in procs:
+        proc.stop()
 
 
-def test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes(spawn, tmp_path):
-    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gps-loss:20:30")
+@pytest.fixture
+def flight(pool, request):
+    """(summary, run directory) of this test's flight."""
+    return pool.take(request.node.originalname)
+
+
+def test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes(flight):
+    summary, _ = flight
     detail = describe(summary)
     assert summary["completed"] is True, detail
     assert "gps" in summary["failsafes"] and "position" not in summary["failsafes"], detail
@@ -45,9 +91,8 @@ def test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes(spawn, tmp
     assert_waypoints_reached(summary)
 
 
-def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(spawn, tmp_path):
-    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gps-loss:20:1000",
-                      "--max-sim-time", "400")  # fmt: skip
+def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(flight):
+    summary, _ = flight
     detail = describe(summary)
     assert "position" in summary["failsafes"], detail
     assert summary["completed"] is False, detail
@@ -57,8 +102,8 @@ def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(spawn, tmp_path)
     assert landing and landing[0] > 20.0, detail
 
 
-def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(spawn, tmp_path):
-    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gps-glitch:20:25")
+def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(flight):
+    summary, _ = flight
     detail = describe(summary)
     assert summary["completed"] is True, detail
     log = flight_log(summary)
@@ -73,11 +118,8 @@ def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(spawn, tmp_pat
     assert np.max(np.abs(estimate_north_m - north_m[0])) < 25.0, detail  # not followed
 
 
-def test_losing_the_ground_station_link_returns_and_lands_at_home(spawn, tmp_path):
-    # the companion's failsafe counts wall seconds; 2 s (of 1 Hz heartbeats) is about
-    # 20 simulated seconds here, so that it fires on the north or west leg
-    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "gcs-loss:20",
-                      "--param", "FS_GCS_TIMEOUT=2")  # fmt: skip
+def test_losing_the_ground_station_link_returns_and_lands_at_home(flight):
+    summary, _ = flight
     detail = describe(summary)
     assert "gcs" in summary["failsafes"], detail
     log = flight_log(summary)
@@ -90,8 +132,8 @@ def test_losing_the_ground_station_link_returns_and_lands_at_home(spawn, tmp_pat
     assert summary["final_home_distance_m"] <= HOME_LANDING_RADIUS_M, detail
 
 
-def test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission(spawn, tmp_path):
-    summary, _ = _run(spawn, tmp_path, "--fault", "gcs-drop:0.2")
+def test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission(flight):
+    summary, _ = flight
     detail = describe(summary)
     assert summary["completed"] is True, detail
     assert summary["landed_disarmed"] is True, detail
@@ -99,9 +141,9 @@ def test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_missi
 
 
 def test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_stop_the_mission(
-    spawn, tmp_path
+    flight,
 ):
-    summary, _ = _run(spawn, tmp_path, "--fault", "gcs-garbage:1000")
+    summary, _ = flight
     detail = describe(summary)
     assert summary["completed"] is True, detail
     assert summary["landed_disarmed"] is True, detail
@@ -109,14 +151,14 @@ def test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_sto
     assert rate_hz > 800, summary["harness"]
 
 
-def test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds(spawn, tmp_path):
-    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--fault", "companion-kill:35")
+def test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds(flight):
+    summary, run_dir = flight
     detail = describe(summary)
     assert summary["reason"].startswith("companion killed at t="), detail
     killed_s = summary["companion_killed_at_s"]
     assert 35.0 <= killed_s < 37.0, detail
     assert summary["sim_reported_silence"] is True, detail
-    sim_output = (tmp_path / "run" / "sim.log").read_text()
+    sim_output = (run_dir / "run" / "sim.log").read_text()
     assert "no actuator answer" in sim_output and "holding the last command" in sim_output
     log = flight_log(summary)
     assert log.complete, log.stopped_at
@@ -125,9 +167,8 @@ def test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_hold
     assert log.topic("truth").time_us[-1] / 1e6 > killed_s + 1.0  # the simulator ran on
 
 
-def test_5_m_s_of_wind_with_gusts_keeps_the_cross_track_within_the_bound(spawn, tmp_path):
-    summary, _ = _run(spawn, tmp_path, *AUTOSTART, "--wind", "0,5:1.5", "--fault",
-                      "gust:30:40")  # fmt: skip
+def test_5_m_s_of_wind_with_gusts_keeps_the_cross_track_within_the_bound(flight):
+    summary, _ = flight
     detail = describe(summary)
     assert summary["completed"] is True, detail
     assert summary["landed_disarmed"] is True, detail

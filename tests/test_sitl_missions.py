@@ -1,9 +1,10 @@
 """Whole-stack missions through ``quad-sitl run``: real processes, UDP, Zenoh, MCAP.
 
 The README command flies the default survey (331 m at 20 m, return and land) with the
-defaults, through ``quad-gcs fly``. The estimator x GPS-profile combinations fly the
-short test mission (``sitl_helpers``) instead, started by the companion itself
-(``--autostart``): ten default surveys, each waiting on the ground station's wall-clock
+defaults, through ``quad-gcs fly``. The estimator x GPS-profile combinations fly a
+shorter mission instead (take-off to 10 m, 50 m east, 40 m north, return and land),
+started by the companion itself (``--autostart``), the two GPS profiles of an estimator
+at the same time: ten default surveys, each waiting on the ground station's wall-clock
 steps while the simulated clock runs ten times faster, would take most of the CI budget.
 """
 
@@ -17,16 +18,19 @@ from sitl_helpers import (
     assert_waypoints_reached,
     describe,
     flight_log,
+    mission_problems,
     run_sitl,
+    run_sitl_together,
     short_mission,
 )
 
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
 GPS_PROFILES = ("modern", "seed")
+COMBINATION_POINTS_NE_M = ((0.0, 50.0), (40.0, 50.0))  # two legs, then the return
 
 
 def test_the_readme_command_flies_the_default_survey_to_the_ground(spawn, tmp_path):
-    summary, proc = run_sitl(spawn, tmp_path)
+    summary, proc = run_sitl(spawn, tmp_path, report=True)
     detail = describe(summary)
     assert proc.popen.returncode == 0, detail
     assert summary["completed"] is True, detail
@@ -35,6 +39,8 @@ def test_the_readme_command_flies_the_default_survey_to_the_ground(spawn, tmp_pa
     assert len(summary["waypoint_seqs"]) == 4
     assert_waypoints_reached(summary)
     assert "mission completed" in proc.output
+    assert summary["report_error"] is None, summary["report_error"]
+    assert Path(summary["report_path"]).name == "report.html"
     assert Path(summary["report_path"]).is_file()
     log = flight_log(summary)
     assert log.complete and log.has("truth") and log.has("estimate/position"), detail
@@ -44,17 +50,20 @@ def test_the_readme_command_flies_the_default_survey_to_the_ground(spawn, tmp_pa
     assert all(summary["attitude_rmse_deg"][axis] is not None for axis in ("roll", "pitch", "yaw"))
 
 
-@pytest.mark.parametrize("gps_profile", GPS_PROFILES)
 @pytest.mark.parametrize("estimator", ESTIMATORS)
-def test_every_estimator_and_gps_profile_fly_the_short_mission_to_the_ground(
-    spawn, tmp_path, estimator, gps_profile
+def test_each_estimator_flies_the_short_mission_to_the_ground_with_both_gps_profiles(
+    spawn, tmp_path, estimator
 ):
-    summary, _ = run_sitl(
-        spawn, tmp_path, "--mission", str(short_mission(tmp_path)), "--imu-hz", TEST_IMU_HZ,
-        "--estimator", estimator, "--gps-profile", gps_profile, "--autostart", "10",
-    )  # fmt: skip
-    detail = describe(summary)
-    assert summary["completed"] is True, detail
-    assert summary["landed_disarmed"] is True, detail
-    assert summary["failsafes"] == [], detail
-    assert_waypoints_reached(summary)
+    mission = str(short_mission(tmp_path, COMBINATION_POINTS_NE_M))
+    runs = [
+        ("--mission", mission, "--imu-hz", TEST_IMU_HZ, "--estimator", estimator,
+         "--gps-profile", profile, "--autostart", "10")
+        for profile in GPS_PROFILES
+    ]  # fmt: skip
+    summaries = run_sitl_together(spawn, tmp_path, runs)
+    report = []
+    for profile, summary in zip(GPS_PROFILES, summaries, strict=True):
+        problems = mission_problems(summary)
+        if problems:
+            report += [f"{estimator} with {profile} GPS:", *problems, describe(summary)]
+    assert not report, "\n".join(report)
