@@ -1,7 +1,8 @@
 """A signed session flies a mission: quad-sim + quad-companion --key + quad-gcs --key fly,
-in lockstep; an unsigned ground station and one with another key are refused on the
-way, the refusals are reported on Zenoh, and the key shows up in no output and on no
-Zenoh key or payload."""
+in lockstep; an unsigned ground station and one with another key are refused before
+the flight, an unsigned `disarm --force` sent once the vehicle is armed is refused and
+the mission completes, the refusals are reported on Zenoh, and the key shows up in no output
+and on no Zenoh key or payload."""
 
 from __future__ import annotations
 
@@ -83,14 +84,24 @@ def _gcs(port: int, *args: str, key: Path | None = None) -> subprocess.Completed
     return subprocess.run(command, capture_output=True, text=True, timeout=400)
 
 
-def _fly(port: int, mission: Path, key: Path) -> subprocess.CompletedProcess:
-    """quad-gcs fly, tried again (at most 3 times) while the vehicle is not ready to arm."""
+def _fly_with_an_intruder(spawn, port: int, mission: Path, key: Path):
+    """quad-gcs --key fly (tried again, at most 3 times, while the vehicle is not ready
+    to arm); once it is armed, an unsigned quad-gcs tries `disarm --force`."""
     for _ in range(3):
-        fly = _gcs(port, "fly", str(mission), "--max-time", "300", key=key)
-        if fly.returncode == 0 or "arming refused" not in fly.stderr:
-            return fly
-        time.sleep(3.0)
-    return fly
+        fly = spawn([QUAD_GCS, "--connect", f"udpout:127.0.0.1:{port}", "--timeout", "5",
+                     "--key", str(key), "fly", str(mission), "--max-time", "300"])  # fmt: skip
+        try:
+            fly.wait_for(r"^armed$", timeout_s=120)
+        except AssertionError:  # it ended without arming
+            fly.popen.wait(timeout=10)
+            if "arming refused" not in fly.output:
+                return fly, None
+            time.sleep(3.0)
+            continue
+        intruder = _gcs(port, "disarm", "--force")  # unsigned
+        fly.popen.wait(timeout=400)
+        return fly, intruder
+    return fly, None
 
 
 def test_a_signed_session_flies_and_refuses_unsigned_and_wrong_key_clients(
@@ -122,17 +133,19 @@ def test_a_signed_session_flies_and_refuses_unsigned_and_wrong_key_clients(
     assert "does the vehicle sign with this key" in wrong_key.stderr
 
     capture.wait_sim_time(ARM_AFTER_S)
-    fly = _fly(port, mission, key_path)
-    assert fly.returncode == 0, fly.stdout + fly.stderr
-    assert "reached item 2/3" in fly.stdout
-    assert "mission complete, landed and disarmed" in fly.stdout
+    fly, intruder = _fly_with_an_intruder(spawn, port, mission, key_path)
+    assert fly.popen.returncode == 0, fly.output
+    fly.wait_for("mission complete, landed and disarmed", timeout_s=10)
+    assert "reached item 2/3" in fly.output
+    assert intruder is not None and intruder.returncode == 3, intruder and intruder.stderr
 
     comp.stop()
     comp.wait_for(r"signing rejected (\d+) frames", timeout_s=30)
     assert any(e.startswith("Signing rejected") for e in capture.events())
 
     secrets = [key.secret, wrong.secret]
-    texts = [sim.output, comp.output] + [r.stdout + r.stderr for r in (unsigned, wrong_key, fly)]
+    runs = (unsigned, wrong_key, intruder)
+    texts = [sim.output, comp.output, fly.output] + [r.stdout + r.stderr for r in runs]
     for secret in secrets:
         for form in (secret.hex(), secret.hex().upper(), base64.b64encode(secret).decode()):
             assert all(form not in text for text in texts)
