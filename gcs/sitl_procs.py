@@ -72,7 +72,7 @@ class Child:
         for raw in self.popen.stdout:
             line = raw.rstrip("\n")
             self.lines.append(line)
-            if self._log is not None:
+            if self._log is not None and not self._log.closed:
                 self._log.write(line + "\n")
                 self._log.flush()
             if self._echo is not None:
