@@ -83,6 +83,7 @@ class CompanionService:
         self.samples = 0
         self.step_us: list[float] = []  # pipeline cost per sample, for the benchmark
         self._autostarted = False
+        self.telemetry_errors = 0
         if config.mission_file is not None:
             self._load_mission(config.mission_file)
 
@@ -247,8 +248,14 @@ class CompanionService:
             self.autopilot.say(line, 4)  # MAV_SEVERITY_WARNING
 
     def _publish(self, imu) -> None:
-        """Internal telemetry on Zenoh (companion/telemetry.py decides what and how often)."""
-        self.config.telemetry(self, imu)
+        """Internal telemetry on Zenoh (companion/telemetry.py decides what and how often).
+        A telemetry fault is counted and said once; it never stops the flight loop."""
+        try:
+            self.config.telemetry(self, imu)
+        except Exception as exc:  # noqa: BLE001 - logging must not crash the autopilot
+            self.telemetry_errors += 1
+            if self.telemetry_errors == 1:
+                self.log(f"quad-companion: telemetry error (flight continues): {exc!r}")
 
     def close(self) -> None:
         self.link.close()

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from logs.bus import TelemetryPublisher, mavlink_frame_payload, open_session
 
 SEVERITY = {
@@ -86,7 +88,7 @@ class ZenohTelemetry:
                 "euler_deg": [math.degrees(a) for a in (att.roll_rad, att.pitch_rad, att.yaw_rad)],
                 "rates_rad_s": att.rates_rad_s,
                 "gyro_bias_rad_s": att.gyro_bias_rad_s,
-                "covariance_diag": None if cov is None else [float(v) for v in cov.diagonal()],
+                "covariance_diag": _diagonal(cov),
             },
             time_us=t,
         )
@@ -149,6 +151,16 @@ class ZenohTelemetry:
     def close(self) -> None:
         self.pub.close()
         self.session.close()
+
+
+def _diagonal(cov) -> list[float] | None:
+    """The diagonal of a covariance, or of each per-axis block (the static KF's)."""
+    if cov is None:
+        return None
+    c = np.asarray(cov, dtype=float)
+    if c.ndim == 3:
+        return [float(v) for block in c for v in np.diagonal(block)]
+    return [float(v) for v in np.diagonal(c)]
 
 
 def _version() -> str:
