@@ -1,6 +1,6 @@
 """The whole SITL stack's speed and the default survey's figures, through ``quad-sitl run``.
 
-Speed rows: the default survey with the default estimator in lockstep at each IMU rate
+Speed rows: the default survey with quad-sitl's default estimator in lockstep at each IMU rate
 (all processes: recorder, simulator, companion, ground station; real UDP and Zenoh);
 ``speedup`` is simulated over wall seconds from the start of the flight to its end.
 Estimator rows: the default survey with each estimator (at ``--table-imu-hz``), the
@@ -25,17 +25,19 @@ ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
 TARGET_SPEEDUP_250HZ = 20.0
 
 
-def one_run(*, imu_hz: float, estimator: str, gps_profile: str, seed: int) -> dict:
+def one_run(*, imu_hz: float, estimator: str | None, gps_profile: str, seed: int) -> dict:
+    """One default survey; ``estimator`` None: quad-sitl's default."""
     with tempfile.TemporaryDirectory(prefix="bench_sitl_") as tmp:
         summary_path = Path(tmp) / "summary.json"
         result = subprocess.run(
-            [sys.executable, "-m", "gcs.sitl", "run", "--quiet", "--imu-hz", f"{imu_hz:g}",
-             "--estimator", estimator, "--gps-profile", gps_profile, "--seed", str(seed),
+            [sys.executable, "-m", "gcs.sitl", "run", "--quiet", "--no-report",
+             "--imu-hz", f"{imu_hz:g}", *(["--estimator", estimator] if estimator else []),
+             "--gps-profile", gps_profile, "--seed", str(seed),
              "--out", str(Path(tmp) / "run"), "--summary-json", str(summary_path)],
             capture_output=True, text=True, cwd=REPO, timeout=1800,
         )  # fmt: skip
         if not summary_path.exists():
-            return {"imu_hz": imu_hz, "estimator": estimator, "completed": False,
+            return {"imu_hz": imu_hz, "estimator": estimator or "default", "completed": False,
                     "reason": (result.stderr or result.stdout).strip()[-300:],
                     "speedup": None}  # fmt: skip
         summary = json.loads(summary_path.read_text())
@@ -98,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)  # fmt: skip
     rows = []
     for imu_hz in args.imu_hz:
-        row = one_run(imu_hz=imu_hz, estimator="ekf", gps_profile=args.gps_profile,
+        row = one_run(imu_hz=imu_hz, estimator="cf1", gps_profile=args.gps_profile,
                       seed=args.seed)  # fmt: skip
         rows.append({"kind": "speed", **row})
         print(f"speed: {imu_hz:g} Hz -> {_f(row.get('speedup'), 1)}x", flush=True)

@@ -53,8 +53,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--estimator",
         choices=ESTIMATORS,
-        default="ekf",
-        help="the companion's attitude estimator (default ekf)",
+        default="cf1",
+        help="the companion's attitude estimator (default cf1: the best tilt in flight)",
     )
     p.add_argument(
         "--sensor-profile",
@@ -146,8 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="companion parameter, repeatable (e.g. FS_GCS_TIMEOUT=2); lockstep sets "
-        "DISARM_DELAY=0 unless given",
+        help="companion parameter, repeatable (e.g. FS_GCS_TIMEOUT=2); lockstep and "
+        "--speed above 1 set DISARM_DELAY=0 unless given",
     )
     run.add_argument(
         "--max-sim-time",

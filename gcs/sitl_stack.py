@@ -26,9 +26,10 @@ from gcs.sitl_watch import BusWatch
 
 PROFILES = ("modern", "seed")
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")  # companion.attitude
-LOCKSTEP_PARAMS = {
-    # The vehicle's clock runs many times faster than the ground station's in lockstep:
-    # its 10 s idle auto-disarm would fire between quad-gcs fly's "armed" and "take off".
+FAST_CLOCK_PARAMS = {
+    # When the vehicle's clock runs faster than the ground station's (lockstep, --speed
+    # above 1), its 10 s idle auto-disarm would fire between quad-gcs fly's "armed" and
+    # its "take off".
     "DISARM_DELAY": 0.0,
 }
 READY_TIMEOUT_S = 60.0  # importing scipy and zenoh on a busy 2-core machine is slow
@@ -39,7 +40,7 @@ CORK_DECLINATION_DEG = -2.6  # the simulator's magnetic field at the default hom
 class StackConfig:
     out_dir: Path
     vehicles: int = 1
-    estimator: str = "ekf"
+    estimator: str = "cf1"
     sensor_profile: str = "modern"
     gps_profile: str = "modern"
     imu_hz: float = 250.0
@@ -48,14 +49,15 @@ class StackConfig:
     wind: str | None = None
     faults: FaultPlan = field(default_factory=FaultPlan)
     extra_gcs_urls: tuple[str, ...] = ()  # more companion endpoints (quad-sitl up --gcs)
-    companion_params: tuple[tuple[str, float], ...] = ()  # NAME, value (over LOCKSTEP_PARAMS)
+    companion_params: tuple[tuple[str, float], ...] = ()  # NAME, value (over FAST_CLOCK_PARAMS)
     mission_path: Path | None = None  # given with autostart_s: the companion loads it
     autostart_s: float | None = None  # the companion arms and starts the mission itself
     declination_deg: float = CORK_DECLINATION_DEG
 
     def params(self) -> dict[str, float]:
         """The companion parameters the harness sets (the rest keep their defaults)."""
-        return {**(LOCKSTEP_PARAMS if self.speed is None else {}), **dict(self.companion_params)}
+        fast = self.speed is None or self.speed > 1.0
+        return {**(FAST_CLOCK_PARAMS if fast else {}), **dict(self.companion_params)}
 
     def __post_init__(self) -> None:
         if not 1 <= self.vehicles <= 20:
