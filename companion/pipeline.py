@@ -26,6 +26,10 @@ GYRO_CAL_S = 2.0  # gyro bias from the first seconds at rest (19.2)
 CONVERGE_S = 3.0  # then let the estimator settle before allowing arming
 SONAR_HEIGHT_LANDED_M = 0.10  # the sonar's reading when the vehicle stands on the ground
 GPS_TIMEOUT_S = 2.5
+# The vertical flies on the barometer (and the sonar near the ground): GPS altitude is
+# given almost no weight, since its metres of noise, and the filter's reset to it after
+# an outage, moved the height above ground by 2 m in SITL (tests/test_sitl_faults.py).
+GPS_EPV_FLOOR_M = 100.0
 # 1-sigma horizontal error beyond which the position is not valid for flight. The seed
 # receiver alone is 17 m (1 sigma, 23.1 and 23.2); its filtered position wanders by
 # several metres and the limit must leave room for that.
@@ -238,8 +242,8 @@ class Pipeline:
                 time_us=gps.time_us, fix_type=gps.fix_type, lat_deg=gps.lat_deg,
                 lon_deg=gps.lon_deg, alt_msl_m=gps.alt_msl_m, speed_mps=gps.speed_mps,
                 course_deg=gps.course_deg if gps.course_deg is not None else 0.0,
-                vel_down_mps=gps.vel_ned_mps[2], eph_m=gps.eph_m, epv_m=gps.epv_m,
-                satellites=gps.satellites,
+                vel_down_mps=gps.vel_ned_mps[2], eph_m=gps.eph_m,
+                epv_m=max(gps.epv_m, GPS_EPV_FLOOR_M), satellites=gps.satellites,
             )  # fmt: skip
         if self._pending_sonar is not None:
             t_us, range_m = self._pending_sonar
@@ -297,6 +301,13 @@ class Pipeline:
         st = self.controller.status
         low_thrust = st is None or st.thrust_cmd_n < 0.8 * self.model.mass_kg * 9.81
         near = -pos[2] < 0.4 and abs(vel[2]) < 0.4
+        sonar = self.last_sonar
+        if (
+            sonar is not None and sonar.range_m is not None
+            and self.time_us - sonar.time_us < 200_000
+            and sonar.range_m < SONAR_HEIGHT_LANDED_M + 0.15
+        ):  # fmt: skip
+            near = True  # the sonar sees the ground under the legs, whatever the filter says
         if not self._flying:
             return True
         if near and low_thrust:

@@ -25,7 +25,7 @@ class ImuProfile:
     name: str
     accel_noise_mps2: tuple[float, float, float]  # white noise standard deviation
     accel_bias_mps2: tuple[float, float, float]
-    accel_vibration_mps2: float  # amplitude per motor at hover speed, scales with w^2
+    accel_vibration_mps2: float  # per motor at hover speed, before the sensor averages; ~w^2
     gyro_noise_rad_s: tuple[float, float, float]
     gyro_bias_rad_s: tuple[float, float, float]
     gyro_bias_walk_rad_s_sqrt_s: float  # slow bias drift (random walk)
@@ -47,7 +47,7 @@ SEED_IMU = ImuProfile(
     # ADXL345 zero-g offset class (the report's (19.1) is in raw counts of another scale)
     accel_bias_mps2=(0.20, -0.15, 0.30),
     # 6.4: with the motors on, vibration dominates the accelerometer noise
-    accel_vibration_mps2=0.8,
+    accel_vibration_mps2=1.4,
     # (19.5): gyro variances 1.264e-6, 2.221e-6, 0.757e-6 (rad/s)^2
     gyro_noise_rad_s=(math.sqrt(1.264e-6), math.sqrt(2.221e-6), math.sqrt(0.757e-6)),
     # (19.2): -34.163, 20.156, -88.66 LSB at 14.375 LSB per deg/s
@@ -63,7 +63,7 @@ MODERN_IMU = ImuProfile(
     name="modern",
     accel_noise_mps2=(0.012, 0.012, 0.015),  # 70 ug/sqrt(Hz) over a 125 Hz band
     accel_bias_mps2=(0.04, -0.03, 0.05),
-    accel_vibration_mps2=0.25,  # soft-mounted flight controller
+    accel_vibration_mps2=0.45,  # soft-mounted flight controller
     gyro_noise_rad_s=(5.5e-4, 5.5e-4, 5.5e-4),  # 2.8 mdps/sqrt(Hz) over 125 Hz
     gyro_bias_rad_s=(math.radians(0.3), math.radians(-0.2), math.radians(0.25)),
     gyro_bias_walk_rad_s_sqrt_s=5e-6,

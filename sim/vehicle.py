@@ -151,6 +151,7 @@ class Vehicle:
         self._wind_now = (0.0, 0.0, 0.0)
         self._accel_ned = (0.0, 0.0, 0.0)
         self._rotor_phase = [0.0, 1.3, 2.6, 3.9]
+        self._rotor_sweep = [0.0, 0.0, 0.0, 0.0]
         self._gyro_bias = list(self.imu.gyro_bias_rad_s) if self.config.noise else [0.0] * 3
         self.gps_receiver = GpsReceiver(
             self.gps_profile, NoiseBank(self._gps_rng), self.origin, noise_on=self.config.noise
@@ -192,9 +193,9 @@ class Vehicle:
         d = dynamics.derivative(self.state, forces, p)
         self._accel_ned = (0.0, 0.0, 0.0) if self.on_ground else tuple(d[I_VEL : I_VEL + 3])
         for i in range(4):
-            self._rotor_phase[i] = (
-                self._rotor_phase[i] + self.state[I_ROTOR + i] * self.dt_imu_s
-            ) % (2 * math.pi)
+            sweep = self.state[I_ROTOR + i] * self.dt_imu_s  # rotor angle over the period
+            self._rotor_sweep[i] = sweep
+            self._rotor_phase[i] = (self._rotor_phase[i] + sweep) % (2 * math.pi)
         self.step_count += 1
         self.last_sample = self._sample()
         return self.last_sample
@@ -280,9 +281,18 @@ class Vehicle:
             vib = 0.0
             vib_z = 0.0
             for i in range(4):
+                # The sensor averages over its sample period (its internal low-pass): the
+                # mean of sin over the rotor angle swept since the last sample. Without it,
+                # a rotor frequency near a multiple of the sample rate aliases to a bias.
                 amp = imu.accel_vibration_mps2 * (s[I_ROTOR + i] / w_hover) ** 2
-                vib += amp * math.sin(self._rotor_phase[i])
-                vib_z += 0.5 * amp * math.cos(self._rotor_phase[i])
+                end, sweep = self._rotor_phase[i], self._rotor_sweep[i]
+                if sweep > 1e-6:
+                    amp /= sweep
+                    vib += amp * (math.cos(end - sweep) - math.cos(end))
+                    vib_z += 0.5 * amp * (math.sin(end) - math.sin(end - sweep))
+                else:
+                    vib += amp * math.sin(end)
+                    vib_z += 0.5 * amp * math.cos(end)
             accel = tuple(
                 f_body[k] + imu.accel_bias_mps2[k] + imu.accel_noise_mps2[k] * na[k]
                 for k in range(3)
