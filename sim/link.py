@@ -138,12 +138,13 @@ class SimLink:
             timeout_s = 0.0
             if self._dropping():
                 continue
-            self.peer = addr
             try:
                 msgs = self._rx.parse_buffer(data) or []
             except Exception as exc:  # pymavlink raises assorted errors on garbage
                 self._reject("malformed MAVLink", f"{type(exc).__name__}: {exc}")
                 continue
+            if any(m.get_type() != "BAD_DATA" for m in msgs):
+                self.peer = addr  # only a sender of valid MAVLink gets the sensor stream
             for msg in msgs:
                 self._handle(msg)
 

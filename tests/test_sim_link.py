@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import time
@@ -125,3 +126,18 @@ def test_bad_command_line_values_give_a_one_line_error_and_exit_2(spawn, bad):
     time.sleep(0.1)
     lines = [ln for ln in proc.lines if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("quad-sim: error:")
+
+
+def test_garbage_from_another_address_does_not_steal_the_sensor_stream(spawn):
+    proc, client = start_sim(spawn)
+    client.lockstep(5, [HOVER] * 4)
+    intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    intruder.bind(("127.0.0.1", 0))
+    intruder.sendto(b"\x00garbage that is not MAVLink at all" * 4, client.sim_addr)
+    time.sleep(0.2)
+    more = client.lockstep(5, [HOVER] * 4)  # the flight stack still gets every step
+    assert len(more) == 5
+    intruder.setblocking(False)
+    with contextlib.suppress(BlockingIOError):
+        assert intruder.recv(65535) == b"", "the intruder received sensor data"
+    intruder.close()
