@@ -24,6 +24,7 @@ SHORT_POINTS_NE_M = ((0.0, 50.0), (50.0, 50.0), (50.0, 0.0))  # east, north, wes
 SHORT_ALT_M = 10.0
 SHORT_RADIUS_M = 2.0
 RUN_TIMEOUT_S = 240.0  # wall seconds for one run, start to summary
+NAV_ALLOWANCE_M = 3.0  # true arrival error allowed beyond a waypoint's acceptance radius
 
 
 def short_mission(tmp_path: Path, points_ne_m=SHORT_POINTS_NE_M) -> Path:
@@ -147,20 +148,20 @@ def waypoint_problems(summary: dict) -> list[str]:
 
     The vehicle moves on when its *estimate* is within the acceptance radius, so at that
     moment the true distance is the radius plus the estimate's error along the line of
-    sight: it is bounded by the radius plus three times the filter's horizontal RMSE of
-    the same run (3 sigma), not by the radius alone.
+    sight. The bound is the radius plus NAV_ALLOWANCE_M: 3 sigma of a 1 m horizontal
+    error, which the filter reaches with the modern receiver (and, averaging, nearly
+    with the seed one).
     """
     problems = []
     missing = set(summary["waypoint_seqs"]) - set(summary["waypoints_reached"])
     if missing:
         problems.append(f"waypoints never reported reached: {sorted(missing)}")
-    allowance_m = 3.0 * (summary["kf_h_rmse_m"] or 0.0)
     for seq, error, radius in zip(summary["waypoint_seqs"], summary["waypoint_errors_m"],
                                   summary["waypoint_radii_m"], strict=True):  # fmt: skip
-        if error is not None and error > radius + allowance_m:
+        if error is not None and error > radius + NAV_ALLOWANCE_M:
             problems.append(
                 f"waypoint {seq}: {error:.2f} m from truth when reached, more than its "
-                f"{radius:g} m radius + {allowance_m:.2f} m (3 x the filter's RMSE)"
+                f"{radius:g} m radius + {NAV_ALLOWANCE_M:g} m"
             )
     return problems
 
