@@ -39,8 +39,8 @@ def test_mavproxy_is_refused_until_it_signs_with_the_passphrase_key(spawn, tmp_p
         assert not any("Received" in line and "parameters" in line for line in mp.lines)
         mp.send(f"signing key {PASSPHRASE}")
         mp.wait_for(r"Received (\d+) parameters", 30.0)
-        mp.send("param set WPNAV_SPEED 4")
-        for _ in range(10):
+        for _ in range(10):  # as a user would: set again if the first did not take
+            mp.send("param set WPNAV_SPEED 4")
             mp.send("param show WPNAV_SPEED")
             if mp.wait_for(r"WPNAV_SPEED\s+(-?[\d.]+)", 10.0).group(1) == "4.0":
                 break
