@@ -11,7 +11,7 @@ Connection URLs (MAVProxy and MAVSDK styles): `udpin:HOST:PORT` (listen; the def
 `://`, `udp://HOST:PORT` (= udpin, as in MAVSDK) and `serial:DEVICE[:BAUD]`.
 
 The command protocol (mavlink.io, services/command): COMMAND_LONG is resent with an
-incremented `confirmation` until a matching COMMAND_ACK arrives (3 tries, 1 s each by
+incremented `confirmation` until a matching COMMAND_ACK arrives (5 tries, 1 s each by
 default); MAV_RESULT_IN_PROGRESS extends the wait; any result but ACCEPTED raises
 VehicleRefused with MAVLink's name and description of the result. A COMMAND_ACK counts
 only if it names the command and targets us (or 0).
@@ -103,13 +103,13 @@ class Timing:
 
     heartbeat_interval_s: float = 1.0
     command_timeout_s: float = 1.0
-    command_tries: int = 3
+    command_tries: int = 5  # 20 % loss each way: 0.36^5 = 0.6 % of commands lost
     command_in_progress_s: float = 10.0
     mission_timeout_s: float = 1.5
     mission_item_timeout_s: float = 0.25
     mission_retries: int = 5
     param_timeout_s: float = 1.0
-    param_tries: int = 3
+    param_tries: int = 5
 
     def __post_init__(self) -> None:
         for name in (

@@ -256,12 +256,12 @@ def test_command_is_resent_with_incremented_confirmation(vehicle_factory, link_f
     assert vehicle.log.commands == [(400, 1, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))]
 
 
-def test_command_without_ack_fails_after_three_tries(vehicle_factory, link_factory):
+def test_command_without_ack_fails_after_five_tries(vehicle_factory, link_factory):
     vehicle = vehicle_factory(ignore=("COMMAND_LONG",))
     link = link_factory(vehicle)
-    with pytest.raises(LinkTimeout, match="after 3 tries"):
+    with pytest.raises(LinkTimeout, match="after 5 tries"):
         link.arm()
-    assert vehicle.log.counts["COMMAND_LONG"] == 3
+    assert vehicle.log.counts["COMMAND_LONG"] == 5
 
 
 def test_denied_command_names_the_result(vehicle_factory, link_factory):
