@@ -114,6 +114,16 @@ def yaw_of(dx, q):
     return (atan2_cs(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),)
 
 
+def inv3_symmetric(s: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric 3 x 3 matrix by cofactors (faster than numpy's LAPACK
+    call at this size; S of the accelerometer update is positive definite)."""
+    (a, b, c), (_, d, e), (_, _, f) = s.tolist()
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    det = a * c00 + b * c01 + c * c02
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
+
+
 def field_azimuth(dx, q, m):
     """Azimuth (from north towards east) of the measured field m turned into NED by
     q (x) Exp(dtheta). Unlike the yaw angle it is defined at any attitude (no gimbal
@@ -151,7 +161,9 @@ class EkfParams(CommonParams):
     bias_from_accel_in_motion: False (default) keeps the accelerometer from updating
         the bias while moving (the bias is then a consider state, learnt at rest and
         from the heading); True is the plain EKF.
-    heading_var_rad2: variance of the magnetic heading.
+    heading_var_rad2: variance of the magnetic heading per update.
+    mag_update_hz: the heading update runs at most this often (the report's HMC5883L
+        gives at most 75 Hz; heading needs no more, and the IMU loop saves the cost).
     mag_norm_gate, mag_dip_gate_rad: reject a magnetometer sample whose strength differs
         by more than this fraction, or whose dip differs by more than this angle, from
         their running means (time constant mag_ref_tau_s).
@@ -186,7 +198,8 @@ class EkfParams(CommonParams):
     rest_min_s: float = 1.5
     rest_filter_tau_s: float = 0.5
     rest_gyro_var_factor: float = 10.0
-    heading_var_rad2: float = 0.1
+    heading_var_rad2: float = 0.05
+    mag_update_hz: float = 50.0
     mag_norm_gate: float = 0.15
     mag_dip_gate_rad: float = math.radians(10.0)
     mag_ref_tau_s: float = 30.0
@@ -217,6 +230,7 @@ class EkfParams(CommonParams):
             "mag_norm_gate",
             "mag_dip_gate_rad",
             "mag_ref_tau_s",
+            "mag_update_hz",
             "initial_angle_var_rad2",
             "initial_bias_var",
             "bias_limit_rad_s",
@@ -298,6 +312,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         self._p = np.diag([p.initial_angle_var_rad2] * 3 + [p.initial_bias_var] * 3)
         self._mag_ref: list[float] | None = None  # running mean of |m| and dip
         self._qd_dt = -1.0
+        self._mag_wait_s = 0.0
         self._lp_dt = -1.0
         self._rest = RestDetector(p)
         self._nu_lp = [0.0, 0.0, 0.0]
@@ -359,9 +374,8 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             s_mat[0, 0] += r
             s_mat[1, 1] += r
             s_mat[2, 2] += r
-            k = ph @ np.linalg.inv(s_mat)  # (5.10)
-            settled = self._tilt_var(cov, q) < SETTLED_VAR_RAD2
-            if rest or (p.bias_from_accel_in_motion and settled):
+            k = ph @ inv3_symmetric(s_mat)  # (5.10)
+            if rest or (p.bias_from_accel_in_motion and self._tilt_var(cov, q) < SETTLED_VAR_RAD2):
                 cov = cov - k @ ph.T  # (5.11)
             else:
                 # in motion the bias is a "consider" state (Schmidt): the vehicle's own
@@ -384,7 +398,12 @@ class ExtendedKalmanFilter(AttitudeEstimator):
                 dx = k * (gyro[i] - b[i])
                 cov = cov - k[:, None] * ph[None, :]
                 q, b = self._inject(q, b, dx)
-        if mag is not None and self._mag_ok(mag, accel, accel_norm, q, dt):
+        if mag is not None:
+            self._mag_wait_s -= dt
+        if mag is not None and self._mag_wait_s <= 0.0 and self._mag_ok(mag, q):
+            self._mag_wait_s += 1.0 / p.mag_update_hz
+            if self._mag_wait_s < 0.0:
+                self._mag_wait_s = 0.0
             # magnetic heading: the field's azimuth in NED should be the declination
             # (0 when yaw is reported against magnetic north)
             down = down_in_body(q)
@@ -498,9 +517,12 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         clips its bias), which stops a bad start from being explained by bias."""
         q = quat_normalize(quat_multiply(q, quat_exp(float(dx[0]), float(dx[1]), float(dx[2]))))
         lim = self.params.bias_limit_rad_s
-        return q, tuple(max(-lim, min(lim, b[i] + float(dx[3 + i]))) for i in range(3))
+        bx, by, bz = b[0] + float(dx[3]), b[1] + float(dx[4]), b[2] + float(dx[5])
+        if abs(bx) > lim or abs(by) > lim or abs(bz) > lim:
+            bx, by, bz = (max(-lim, min(lim, v)) for v in (bx, by, bz))
+        return q, (bx, by, bz)
 
-    def _mag_ok(self, mag, accel, accel_norm, q, dt) -> bool:
+    def _mag_ok(self, mag, q) -> bool:
         """Reject magnetometer samples whose strength or dip angle strays from their
         running means (a magnet or a motor nearby)."""
         p = self.params
@@ -514,7 +536,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         if ref is None:
             self._mag_ref = [norm, dip]
             return True
-        alpha = min(1.0, dt / p.mag_ref_tau_s)
+        alpha = min(1.0, 1.0 / (p.mag_update_hz * p.mag_ref_tau_s))
         ok = abs(norm / ref[0] - 1.0) <= p.mag_norm_gate and abs(dip - ref[1]) <= p.mag_dip_gate_rad
         ref[0] += alpha * (norm - ref[0])
         ref[1] += alpha * (dip - ref[1])
