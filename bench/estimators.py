@@ -408,7 +408,8 @@ def chapter8_figures(ds: Dataset, out_dir: Path) -> list[Path]:
     paths = []
 
     # 8.1: the effect of tau
-    grid = tune_cf1(pitch_a, rate, np.radians(pitch_true), ds.dt_s, remove_lag=False)
+    taus = np.geomspace(0.02, 50.0, 100)
+    grid = tune_cf1(pitch_a, rate, np.radians(pitch_true), ds.dt_s, taus_s=taus, remove_lag=False)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7))
     ax1.plot(t, pitch_true, "k", lw=1.5, label="truth")
     for tau in (0.05, 0.468, 3.0):
@@ -427,7 +428,7 @@ def chapter8_figures(ds: Dataset, out_dir: Path) -> list[Path]:
     plt.close(fig)
 
     # 8.2: the effect of Q/R on the kinematic KF (R fixed at its rest value)
-    ratios = np.geomspace(1e-4, 1e2, 13)
+    ratios = np.geomspace(1e-6, 1e2, 17)
     base_q = 2e-4  # KinematicKfParams.tilt_noise_var_per_s
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7))
     ax1.plot(t, pitch_true, "k", lw=1.5, label="truth")
@@ -443,7 +444,7 @@ def chapter8_figures(ds: Dataset, out_dir: Path) -> list[Path]:
         err = np.degrees(p) - pitch_true
         rmses.append(np.sqrt(np.mean(err**2)))
         pitch_errors[ratio] = err
-        if ratio in (ratios[0], ratios[6], ratios[-1]):
+        if ratio in (ratios[0], ratios[8], ratios[-1]):
             ax1.plot(t, np.degrees(p), lw=0.8, label=f"Q/Q0 = {ratio:g}")
     ax1.set(
         xlabel="time (s)", ylabel="pitch (deg)", title=f"8.2: Q/R of the kinematic KF ({ds.name})"
