@@ -46,6 +46,7 @@ if str(REPO) not in sys.path:
 from companion.attitude import ESTIMATORS, make_estimator  # noqa: E402
 from companion.attitude.calibration import gyro_bias_from_rest, mag_hard_iron  # noqa: E402
 from companion.attitude.ekf import HANDHELD  # noqa: E402
+from companion.attitude.rotations import expm_s, expm_s_series  # noqa: E402
 from companion.attitude.tuning import lag_samples  # noqa: E402
 
 SHARED = REPO.parent / "shared"
@@ -553,6 +554,15 @@ def main(argv: list[str] | None = None) -> int:
         vqf_mean = float(np.mean(by_name["vqf"])) if "vqf" in by_name else math.nan
         for n, v in sorted(by_name.items(), key=lambda kv: np.mean(kv[1])):
             print(f"  {n:<14} {np.mean(v):6.3f}   x VQF {np.mean(v) / vqf_mean:5.2f}")
+    print("\nkinematic KF transition, max |truncated series (6.2) - expm(S(w) Ts)|:")
+    for label, rate, ts in (("30 ms (report)", 3.0, 0.03), ("250 Hz", 3.0, 0.004)):
+        w = (rate / math.sqrt(3),) * 3
+        exact = expm_s(*w, ts)
+        errs = [float(np.abs(expm_s_series(*w, ts, n) - exact).max()) for n in (2, 3, 6)]
+        print(
+            f"  |w| = {rate} rad/s, Ts {label:<15} terms 2: {errs[0]:.1e}  "
+            f"3: {errs[1]:.1e}  6: {errs[2]:.1e}"
+        )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     if figure_ds is not None and not args.no_figures:
