@@ -33,6 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from companion import pipeline  # noqa: E402
 from companion.control import (  # noqa: E402
     AttitudeSetpoint,
     FlightController,
@@ -51,14 +52,9 @@ GYRO_CAL_S = 2.0  # gyro bias from rest before take-off (19.2), when an estimato
 # tilt, so a tilt correction that trusts it within a second levels the estimate while
 # the vehicle is tilted, and position control through such an estimate oscillates and
 # crashes (measured: every estimator at its defaults except the EKF, which hovers with
-# 7 deg of tilt). These trust the gyroscope over seconds instead.
-FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {
-    "cf1": {"tau_s": 2.0},  # default 0.468 s
-    "cf2": {"kp": 1.0, "ki": 0.2},  # default 3.59, 2.05
-    "static_kf": {"angle_var": (0.27, 0.2, 1e-3)},  # default (19.4) x 1000 for tilt
-    "kinematic_kf": {"accel_var": (0.1, 0.1, 0.1)},  # default about 2.3e-4
-    "ekf": {"accel_var": 2.3e-2},  # default 2.3e-4
-}
+# 7 deg of tilt). The flight settings trust the gyroscope over seconds instead; they are
+# the companion's, kept in one place.
+FLIGHT_ESTIMATOR_PARAMS = pipeline.FLIGHT_ESTIMATOR_PARAMS
 
 
 @dataclass(frozen=True, slots=True)

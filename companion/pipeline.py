@@ -65,13 +65,13 @@ XY_WEIGHTS = {
 # seconds. Tilt RMSE on the seed sensors, 60 s survey of bench/flights.py (seed 0,
 # truth-flown), report defaults -> these: cf1 5.26 -> 1.36 deg, cf2 5.87 -> 1.41,
 # kinematic_kf 5.76 -> 1.61, static_kf 5.75 -> 1.27 (0.70 on the modern sensors; its yaw
-# measurement variance mattered most), ekf: flight-robust defaults of its own (bench/estimators.py).
+# measurement variance mattered most), ekf 5.4 -> 3.20.
 FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {
     "cf1": {"tau_s": 20.0},
     "cf2": {"kp": 0.05, "ki": 0.001},
     "kinematic_kf": {"accel_var": (0.1, 0.1, 0.1), "tilt_noise_var_per_s": 2e-7},
     "static_kf": {"angle_var": (2.7, 2.7, 0.1), "angle_psd": 1e-8, "bias_psd": 1e-10},
-    "ekf": {},  # its defaults are already for flight (adaptive R, rest detection)
+    "ekf": {"accel_var": 0.02},
 }
 
 
