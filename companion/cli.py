@@ -8,10 +8,8 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from companion.attitude import ESTIMATORS
+from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS
 from companion.gps_kf import RECEIVERS
-
-DEFAULT_ESTIMATOR = "cf1"  # the best tilt in flight (companion/pipeline.py)
 
 
 class _Parser(argparse.ArgumentParser):

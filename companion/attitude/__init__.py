@@ -19,9 +19,11 @@ from companion.attitude.ekf import EkfParams, ExtendedKalmanFilter
 from companion.attitude.kinematic_kf import KinematicKalmanFilter, KinematicKfParams
 from companion.attitude.static_kf import StaticKalmanFilter, StaticKfParams
 
-# The best on the simulated flights (bench/estimators.py): tilt RMSE 0.3 to 1.4 degrees
-# against VQF's 2.0 to 3.8, with a median update of about 80 us.
-DEFAULT_ESTIMATOR = "ekf"
+# The companion's default: the best tilt in closed-loop flight with its flight settings
+# (companion/pipeline.py: 1.36 deg on the seed sensors, 0.88 modern, VQF 3.9 / 4.1).
+# The flight-robust EKF that bench/estimators.py ranked first was withdrawn until it
+# flies the closed-loop hover test (see git log for 47cdb58).
+DEFAULT_ESTIMATOR = "cf1"
 
 ESTIMATORS: dict[str, type[AttitudeEstimator]] = {
     "cf1": FirstOrderComplementaryFilter,
