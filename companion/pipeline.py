@@ -356,10 +356,8 @@ class Pipeline:
         if sp != self._setpoint:
             self._setpoint = sp
         pulses = self.controller.update(self.att, nav.pos_ned_m, nav.vel_ned_mps, self._setpoint)
-        st = self.controller.status
         k_t = self.model.thrust_coeff_n_per_rad2s2
         k_w = self.model.motor_gain_rad_s_per_ms
         thrusts = tuple(k_t * (k_w * p) ** 2 for p in pulses)
         ap.battery.update(thrusts, self.config.control_period_s)
-        del st
         return tuple(float(p) for p in pulses)

@@ -7,7 +7,6 @@ and telemetry goes out when due. Nothing waits on a ground station.
 
 from __future__ import annotations
 
-import math
 import select
 import time
 from collections.abc import Callable
@@ -284,7 +283,3 @@ def _custom_mode(ap: FlightAutopilot) -> int:
     from companion.autopilot import MODE_NUMBER
 
     return MODE_NUMBER.get(ap.s.mode, 0)
-
-
-def is_finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
