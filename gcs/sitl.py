@@ -81,6 +81,14 @@ def _common(p: argparse.ArgumentParser) -> None:
         f"(default {CORK_DECLINATION_DEG:g}: the simulator's field at Cork)",
     )
     p.add_argument(
+        "--no-mag-calibration",
+        dest="mag_calibration",
+        action="store_false",
+        help="skip the compass calibration before flight (quad-sim --mag-calibration, "
+        "quad-companion --calibrate-mag; about 2 s of start-up, mostly hidden): the "
+        "simulator's hard-iron offset then shows in the heading",
+    )
+    p.add_argument(
         "--wind",
         metavar="N,E[,D][:SIGMA[:TAU]]",
         help="steady wind in m/s with gusts, as quad-sim --wind",
@@ -230,6 +238,7 @@ def _stack_config(args: argparse.Namespace, out_dir: Path, **kw) -> StackConfig:
         seed=args.seed,
         wind=args.wind,
         declination_deg=args.declination,
+        mag_calibration=args.mag_calibration,
         **kw,
     )
 

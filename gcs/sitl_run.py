@@ -65,6 +65,7 @@ class VehicleOutcome:
     flight_sim_s: float = 0.0  # simulated time over the same interval
     companion_killed_at_s: float | None = None
     sim_reported_silence: bool = False
+    compass_offset_gauss: tuple[float, float, float] | None = None  # None: not calibrated
     harness: dict = field(default_factory=dict)  # what the relay and the injector counted
 
 
@@ -90,6 +91,8 @@ class VehicleFlight:
         self.out = out
         self.prefix = "gcs" if stack.config.vehicles == 1 else f"gcs[{procs.vehicle_id}]"
         self.outcome = VehicleOutcome(vehicle_id=procs.vehicle_id)
+        if compass := stack.compass_params.get(procs.vehicle_id):
+            self.outcome.compass_offset_gauss = tuple(compass[f"COMPASS_OFS_{a}"] for a in "XYZ")
         self.done = False
         self.tries = 0
         self.next_try_sim_s = ARM_AFTER_S

@@ -53,6 +53,7 @@ class StackConfig:
     mission_path: Path | None = None  # given with autostart_s: the companion loads it
     autostart_s: float | None = None  # the companion arms and starts the mission itself
     declination_deg: float = CORK_DECLINATION_DEG
+    mag_calibration: bool = True  # calibrate each compass before its companion starts
 
     def params(self) -> dict[str, float]:
         """The companion parameters the harness sets (the rest keep their defaults)."""
@@ -101,6 +102,7 @@ class Stack:
         self.recorder: Child | None = None
         self.vehicles: list[VehicleProcs] = []
         self.log_paths: dict[str, Path] = {}
+        self.compass_params: dict[str, dict[str, float]] = {}  # vehicle id -> COMPASS_OFS_*
         self._stopped = False
 
     # -- start -------------------------------------------------------------------------
@@ -132,6 +134,8 @@ class Stack:
         # endpoint until it listens, and they publish nothing before their companion talks.
         for index in range(cfg.vehicles):
             self._launch_sim(index)
+        if cfg.mag_calibration and not any(n.startswith("COMPASS_OFS") for n in cfg.params()):
+            self._calibrate_compasses()
         self.recorder.wait_for(r"^recording ", READY_TIMEOUT_S)
         for procs in self.vehicles:
             self._launch_companion(procs)
@@ -166,6 +170,46 @@ class Stack:
         )
         self.vehicles.append(VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim))
 
+    def _calibrate_compasses(self) -> None:
+        """As on a real vehicle, before flight: each simulator writes its compass readings
+        turned by hand (``quad-sim --mag-calibration``), the companion's fit of them
+        (``quad-companion --calibrate-mag``) becomes that vehicle's COMPASS_OFS_X/Y/Z."""
+        cfg = self.config
+        out = cfg.out_dir
+        children: list[Child] = []
+
+        def run_all(step: str, commands: list[list[str]]) -> None:
+            started = []
+            for procs, args in zip(self.vehicles, commands, strict=True):
+                name = f"compass{self._suffix(procs)}_{step}"
+                started.append(Child(name, args, log_path=out / f"{name}.log"))
+            children.extend(started)
+            for child in started:
+                if child.wait(READY_TIMEOUT_S) != 0:
+                    raise ChildError(
+                        f"{child.name}: the compass calibration failed ({child.returncode}); "
+                        f"last output:\n{child.tail()}"
+                    )
+
+        files = [(out / f"compass{self._suffix(p)}.csv", out / f"compass{self._suffix(p)}.json")
+                 for p in self.vehicles]  # fmt: skip
+        try:
+            run_all("readings", [
+                python_command("sim.cli", "--mag-calibration", str(csv_path),
+                               "--sensor-profile", cfg.sensor_profile, "--seed", str(cfg.seed + i))
+                for i, (csv_path, _) in enumerate(files)
+            ])  # fmt: skip
+            run_all("fit", [
+                python_command("companion.cli", "--calibrate-mag", str(csv_path),
+                               "--params", str(params_path))
+                for csv_path, params_path in files
+            ])  # fmt: skip
+        finally:
+            for child in children:
+                child.stop()
+        for procs, (_, params_path) in zip(self.vehicles, files, strict=True):
+            self.compass_params[procs.vehicle_id] = json.loads(params_path.read_text())["params"]
+
     def _launch_companion(self, procs: VehicleProcs) -> None:
         cfg = self.config
         vehicle_id, sysid, suffix = procs.vehicle_id, procs.sysid, self._suffix(procs)
@@ -184,7 +228,7 @@ class Stack:
         if cfg.autostart_s is not None:
             companion_args += ["--mission", str(cfg.mission_path),
                                "--autostart", f"{cfg.autostart_s:g}"]  # fmt: skip
-        params = cfg.params()
+        params = {**self.compass_params.get(vehicle_id, {}), **cfg.params()}
         if params:
             params_path = cfg.out_dir / f"companion{suffix}_params.json"
             params_path.write_text(json.dumps({"version": 1, "params": params}, indent=1) + "\n")

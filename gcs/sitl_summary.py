@@ -224,6 +224,7 @@ def vehicle_summary(
         "gcs_error": outcome.gcs_error or None,
         "companion_killed_at_s": outcome.companion_killed_at_s,
         "sim_reported_silence": outcome.sim_reported_silence,
+        "compass_offset_gauss": outcome.compass_offset_gauss,
         "harness": outcome.harness,
         "estimator": stack.estimator,
         "sensor_profile": stack.sensor_profile,
@@ -273,6 +274,12 @@ def summary_lines(summary: dict) -> list[str]:
         f"  estimator {summary['estimator']}, sensors {summary['sensor_profile']}, "
         f"GPS {summary['gps_profile']}, IMU {summary['imu_hz']:g} Hz, {summary['clock']}, "
         f"seed {summary['seed']}, faults: {' '.join(summary['faults']) or 'none'}",
+        "  compass hard-iron offset "
+        + (
+            ", ".join(f"{v:.4f}" for v in summary["compass_offset_gauss"]) + " gauss (calibrated)"
+            if summary.get("compass_offset_gauss")
+            else "not calibrated"
+        ),
         f"  mission time {_number(summary['mission_time_s'], 1, ' s')} (sim), "
         f"flight wall time {_number(summary['wall_time_s'], 1, ' s')}, "
         f"speed-up {_number(summary['speedup'], 1, 'x')}",

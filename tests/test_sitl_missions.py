@@ -24,9 +24,12 @@ from sitl_helpers import (
     short_mission,
 )
 
+from sim.sensors import IMU_PROFILES
+
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
 GPS_PROFILES = ("modern", "seed")
 COMBINATION_POINTS_NE_M = ((0.0, 50.0), (40.0, 50.0))  # two legs, then the return
+YAW_RMSE_CALIBRATED_DEG = 2.5  # the default survey; uncalibrated it is 4.4 deg
 
 
 def test_the_readme_command_flies_the_default_survey_to_the_ground(spawn, tmp_path):
@@ -48,6 +51,12 @@ def test_the_readme_command_flies_the_default_survey_to_the_ground(spawn, tmp_pa
                 "cross_track_max_m", "cross_track_rmse_m"):  # fmt: skip
         assert summary[key] is not None and summary[key] > 0, (key, detail)
     assert all(summary["attitude_rmse_deg"][axis] is not None for axis in ("roll", "pitch", "yaw"))
+    # The compass was calibrated before flight, as on a real vehicle: the fit found the
+    # simulator's hard-iron offset, and the heading no longer carries it (measured: yaw
+    # RMSE 1.4 deg calibrated, 4.4 deg with --no-mag-calibration).
+    hard_iron = IMU_PROFILES["modern"].mag_hard_iron_gauss
+    assert summary["compass_offset_gauss"] == pytest.approx(hard_iron, abs=0.002), detail
+    assert summary["attitude_rmse_deg"]["yaw"] < YAW_RMSE_CALIBRATED_DEG, detail
 
 
 # A known defect, recorded rather than hidden: the EKF in the tree misses the seed-GPS
