@@ -10,6 +10,7 @@ from pathlib import Path
 
 from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS
 from companion.gps_kf import RECEIVERS
+from logs.bus import add_zenoh_arguments
 
 
 class _Parser(argparse.ArgumentParser):
@@ -84,29 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(MAVSDK cannot sign); repeatable, each must be one of the --gcs URLs",
     )
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
-    p.add_argument("--vehicle-id", default="1", help="vehicle id in Zenoh keys quad/<id>/...")
-    p.add_argument(
-        "--zenoh-connect",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
-    )
-    p.add_argument(
-        "--zenoh-listen",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to listen on (repeatable)",
-    )
-    p.add_argument(
-        "--zenoh-mode",
-        choices=("peer", "client"),
-        default="peer",
-        help="Zenoh session mode: peer (default) or client, to reach a recorder or ground "
-        "station on another machine through a router (quad-logs router; docs/FLEETS.md)",
-    )
-    p.add_argument("--no-zenoh", action="store_true", help="publish no internal telemetry")
+    add_zenoh_arguments(p, publishes="internal telemetry")
     p.add_argument(
         "--mission",
         type=Path,

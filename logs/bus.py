@@ -10,6 +10,7 @@ Sessions are peers on explicit endpoints only: no multicast scouting, and nothin
 opened on a non-loopback address unless an endpoint says so.
 """
 
+import argparse
 import base64
 import json
 import math
@@ -104,6 +105,60 @@ def open_session(
     session is alone: publications reach subscribers of the same session only.
     """
     return zenoh.open(session_config(connect=connect, listen=listen, mode=mode))
+
+
+def add_zenoh_arguments(
+    parser: argparse.ArgumentParser,
+    *,
+    prefix: str = "--zenoh-",
+    publishes: str | None = None,
+    connect_default: str = "",
+) -> None:
+    """The Zenoh options of a command, the same in every tool.
+
+    ``PREFIXconnect EP`` and ``PREFIXlisten EP`` (repeatable, or several endpoints after
+    one flag; None when not given, which ``open_session`` reads as its defaults) and
+    ``PREFIXmode peer|client``: ``--zenoh-connect``, ``--zenoh-listen``, ``--zenoh-mode``
+    by default, ``--connect``, ``--listen``, ``--mode`` with ``prefix="--"`` (``quad-logs
+    record``, whose every option is about Zenoh). For a process that publishes one
+    vehicle's telemetry, ``publishes`` says what, for the help, and adds ``--vehicle-id
+    ID`` (default 1) and ``--no-zenoh``. ``connect_default`` says in the help what no
+    connect endpoint means.
+    """
+    group = parser.add_argument_group("Zenoh telemetry (docs/TELEMETRY.md, docs/FLEETS.md)")
+    if publishes is not None:
+        group.add_argument(
+            "--vehicle-id", default="1", help="vehicle id in Zenoh keys quad/<id>/... (default 1)"
+        )
+    group.add_argument(
+        f"{prefix}connect",
+        action="extend",
+        nargs="+",
+        default=None,
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)"
+        + (f"; default {connect_default}" if connect_default else ""),
+    )
+    group.add_argument(
+        f"{prefix}listen",
+        action="extend",
+        nargs="+",
+        default=None,
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on (repeatable; default none, or a loopback port of "
+        "the OS's choice when connecting as a peer)",
+    )
+    group.add_argument(
+        f"{prefix}mode",
+        choices=SESSION_MODES,
+        default="peer",
+        help="Zenoh session mode: peer (default) or client, to reach processes on other "
+        "machines through a router (quad-logs router; docs/FLEETS.md)",
+    )
+    if publishes is not None:
+        group.add_argument(
+            "--no-zenoh", action="store_true", help=f"publish no {publishes} on Zenoh"
+        )
 
 
 def check_vehicle_id(vehicle_id: str) -> str:

@@ -41,19 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     record = sub.add_parser("record", help="record quad/** (or one vehicle) to MCAP files")
     record.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR")
     record.add_argument("--vehicle", metavar="ID", help="record only quad/<ID>/**")
-    record.add_argument(
-        "--connect",
-        nargs="+",
-        metavar="EP",
-        help=f"Zenoh endpoints to connect to (default {bus.DEFAULT_ENDPOINT} unless --listen)",
-    )
-    record.add_argument("--listen", nargs="+", metavar="EP", help="Zenoh endpoints to listen on")
-    record.add_argument(
-        "--mode",
-        choices=bus.SESSION_MODES,
-        default="peer",
-        help="Zenoh session mode: peer (default) or client, to reach vehicles on other "
-        "machines through a router (quad-logs router; docs/FLEETS.md)",
+    bus.add_zenoh_arguments(
+        record, prefix="--", connect_default=f"{bus.DEFAULT_ENDPOINT} unless --listen"
     )
     record.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     record.add_argument(

@@ -7,6 +7,9 @@ import signal
 import sys
 from pathlib import Path
 
+from zenoh import ZError
+
+from logs.bus import add_zenoh_arguments
 from sim.environment import WindConfig
 from sim.link import LinkConfig, SimLink
 from sim.sensors import GPS_PROFILES, IMU_PROFILES
@@ -148,26 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="write compass-calibration data (the vehicle turned by hand through 600 "
         "attitudes) to FILE as CSV and exit",
     )
-    p.add_argument("--vehicle-id", default="1", help="vehicle id for Zenoh keys (default 1)")
-    p.add_argument(
-        "--zenoh-connect",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
-    )
-    p.add_argument(
-        "--zenoh-listen",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to listen on (repeatable)",
-    )
-    p.add_argument(
-        "--no-zenoh",
-        action="store_true",
-        help="publish no sensors or truth on Zenoh (default: publish)",
-    )
+    add_zenoh_arguments(p, publishes="sensors or truth")
     return p  # fmt: skip
 
 
@@ -214,11 +198,12 @@ def main(argv: list[str] | None = None) -> int:
                 args.vehicle_id,
                 connect=args.zenoh_connect,
                 listen=args.zenoh_listen,
+                mode=args.zenoh_mode,
                 seed=args.seed,
                 truth_every=max(1, round(args.imu_hz / args.truth_hz)),
             )
         link = SimLink(vehicle, link_cfg, on_step=telemetry)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, ZError) as exc:  # ZError: say, a client with no router up
         print(f"quad-sim: error: {exc}", file=sys.stderr)
         return 2
 

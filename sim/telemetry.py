@@ -14,9 +14,16 @@ from sim.vehicle import Vehicle
 
 class SimTelemetry:
     def __init__(
-        self, vehicle_id: str, *, connect: list[str], listen: list[str], truth_every: int, seed: int
+        self,
+        vehicle_id: str,
+        *,
+        connect: list[str] | None,
+        listen: list[str] | None,
+        truth_every: int,
+        seed: int,
+        mode: str = "peer",
     ) -> None:
-        self.session = open_session(connect=connect or None, listen=listen or None)
+        self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
         self.pub = TelemetryPublisher(self.session, vehicle_id)
         self.truth_every = truth_every
         self.seed = seed

@@ -186,3 +186,31 @@ def test_the_recorder_in_client_mode_records_through_the_router(spawn, tmp_path)
     recorder.stop(signal.SIGINT)
     wrote = recorder.wait_for(r"wrote (\S+probe_\S+\.mcap) \((\d+) messages\)", timeout_s=30)
     assert int(wrote.group(2)) >= 5
+
+
+def test_the_simulator_in_client_mode_publishes_through_the_router(spawn, tmp_path):
+    from sim.hil_client import HilClient
+
+    endpoint = _free_tcp_endpoint()
+    sim_args = ("sim.cli", "--link", "udpin:127.0.0.1:0", "--imu-hz", "50", "--vehicle-id", "s7",
+                "--zenoh-mode", "client", "--zenoh-connect", endpoint)  # fmt: skip
+    refused = spawn(python_module(*sim_args))
+    assert refused.popen.wait(timeout=60) == 2
+    assert re.search(r"^quad-sim: error: .+$", refused.output, re.M), refused.output
+    router = spawn(python_module("logs.cli", "router", "--listen", endpoint))
+    router.wait_for("listening on", timeout_s=60)
+    recorder = spawn(python_module("logs.cli", "record", "--mode", "client", "--connect",
+                                   endpoint, "--out", str(tmp_path)))  # fmt: skip
+    recorder.wait_for("recording quad/", timeout_s=60)
+    sim = spawn(python_module(*sim_args, "--duration", "4"))
+    port = int(sim.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)", timeout_s=60).group(1))
+    client = HilClient(("127.0.0.1", port))
+    try:
+        client.hello()
+        client.lockstep(200, [1.0] * 4)  # 4 s of sensor steps at 50 Hz, motors idle
+    finally:
+        client.close()
+    assert sim.popen.wait(timeout=30) == 0
+    recorder.stop(signal.SIGINT)
+    wrote = recorder.wait_for(r"wrote (\S+/s7_\S+\.mcap) \((\d+) messages\)", timeout_s=30)
+    assert int(wrote.group(2)) >= 150  # the IMU samples, at least, came through the router
