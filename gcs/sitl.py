@@ -100,6 +100,15 @@ def _common(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help=f"where logs and the report go (default {DEFAULT_OUT}/<UTC time>)",
     )
+    p.add_argument(
+        "--key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key (32 bytes, quad-gcs key new FILE): the companion signs "
+        "its ground-station links and the harness's ground stations sign with it "
+        "(docs/SIGNING.md)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -198,6 +207,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="companion ground-station endpoint, repeatable (default "
         f"{' and '.join(UP_GCS_URLS)}; a udpin:127.0.0.1:0 one is always added)",
     )
+    up.add_argument(
+        "--unsigned-link",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="with --key: leave this --gcs endpoint unsigned, e.g. udpout:127.0.0.1:14540 "
+        "for MAVSDK, which cannot sign (repeatable)",
+    )
     return p  # fmt: skip
 
 
@@ -228,6 +245,16 @@ def _out_dir(args: argparse.Namespace) -> Path:
     return (DEFAULT_OUT / stamp).resolve()
 
 
+def _check_key(args: argparse.Namespace) -> None:
+    """Refuse a bad key file before anything starts (ValueError: exit 2); say which key."""
+    if args.key is None:
+        return
+    from companion.signing import read_key_file
+
+    key = read_key_file(args.key)
+    print(f"quad-sitl: signing the ground-station links with key {key.fingerprint}", flush=True)
+
+
 def _stack_config(args: argparse.Namespace, out_dir: Path, **kw) -> StackConfig:
     return StackConfig(
         out_dir=out_dir,
@@ -238,6 +265,7 @@ def _stack_config(args: argparse.Namespace, out_dir: Path, **kw) -> StackConfig:
         seed=args.seed,
         wind=args.wind,
         declination_deg=args.declination,
+        key_path=args.key.resolve() if args.key is not None else None,
         mag_calibration=args.mag_calibration,
         **kw,
     )
@@ -248,6 +276,7 @@ def _run(args: argparse.Namespace) -> int:
     from gcs.sitl_summary import log_report, report_markdown, summary_lines, vehicle_summary
 
     faults = parse_faults(args.fault)
+    _check_key(args)
     out_dir = _out_dir(args)
     out_dir.mkdir(parents=True, exist_ok=True)
     mission = read_mission(args.mission) if args.mission is not None else default_mission()
@@ -318,7 +347,11 @@ def _run(args: argparse.Namespace) -> int:
 def _up(args: argparse.Namespace) -> int:
     out_dir = _out_dir(args)
     urls = tuple(args.gcs) if args.gcs else UP_GCS_URLS
-    stack = Stack(_stack_config(args, out_dir, speed=args.speed, extra_gcs_urls=urls))
+    if args.unsigned_link and args.key is None:
+        raise ValueError("--unsigned-link needs --key")
+    _check_key(args)
+    stack = Stack(_stack_config(args, out_dir, speed=args.speed, extra_gcs_urls=urls,
+                                unsigned_urls=tuple(args.unsigned_link)))  # fmt: skip
     stopping = []
 
     def _stop(signum, frame):
@@ -331,10 +364,13 @@ def _up(args: argparse.Namespace) -> int:
         print(f"quad-sitl: stack up (simulator x{args.speed:g}, estimator {args.estimator}); "
               f"output in {out_dir}", flush=True)  # fmt: skip
         for url in urls:
-            print(f"quad-sitl: ground station endpoint {url} (the companion sends there)")
+            signed = args.key is not None and url not in args.unsigned_link
+            print(f"quad-sitl: ground station endpoint {url} (the companion sends there"
+                  f"{', signed' if signed else ''})")  # fmt: skip
+        key = f"--key {args.key} " if args.key is not None else ""
         print(f"quad-sitl: ground station endpoint udpin:127.0.0.1:{procs.companion_gcs_port} "
               f"(send first: quad-gcs --connect udpout:127.0.0.1:{procs.companion_gcs_port} "
-              "status)", flush=True)  # fmt: skip
+              f"{key}status)", flush=True)  # fmt: skip
         print(f"quad-sitl: processes {stack.processes()}", flush=True)
         print("quad-sitl: Ctrl-C stops everything", flush=True)
         while not stopping:

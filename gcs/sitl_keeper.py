@@ -6,7 +6,8 @@ vehicle keeps a live ground-station link, as it would with a person at the groun
 station, and so that the harness can tell whether the vehicle finished the mission:
 MISSION_CURRENT with mission_state COMPLETE, then on the ground (EXTENDED_SYS_STATE)
 and disarmed (HEARTBEAT). It goes through the same relay as ``fly``, so it suffers the
-same link faults.
+same link faults, and signs with the harness's key when there is one (an unsigned
+heartbeat does not hold off a signed vehicle's ground-station failsafe).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import threading
 import time
 
+from companion.signing import SigningKey
 from gcs.link import Link
 
 MISSION_STATE_COMPLETE = 5
@@ -21,8 +23,10 @@ LANDED_ON_GROUND = 1
 
 
 class LinkKeeper:
-    def __init__(self, *, url: str, sysid: int | None = None) -> None:
-        self._link = Link(url=url, sysid=sysid, timeout_s=10.0)
+    def __init__(
+        self, *, url: str, sysid: int | None = None, key: SigningKey | None = None
+    ) -> None:
+        self._link = Link(url=url, sysid=sysid, timeout_s=10.0, key=key)
         self.mission_complete = False
         self.landed: bool | None = None
         self.armed: bool | None = None

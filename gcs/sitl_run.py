@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from companion.signing import read_key_file
 from gcs.sitl_keeper import LinkKeeper
 from gcs.sitl_procs import Child, python_command
 from gcs.sitl_stack import Stack, StackConfig, VehicleProcs
@@ -133,10 +134,12 @@ class VehicleFlight:
         self.tries += 1
         suffix = "" if self.stack.config.vehicles == 1 else f"_{self.procs.vehicle_id}"
         name = f"gcs{suffix}" + ("" if self.tries == 1 else f"_try{self.tries}")
+        key_path = self.stack.config.key_path
         args = python_command(
             "gcs.cli",
             "--connect", f"udpout:127.0.0.1:{self.procs.gcs_port}",
             "--sysid", str(self.procs.sysid),
+            *(["--key", str(key_path)] if key_path is not None else []),
             "fly", str(self.config.mission_path),
         )  # fmt: skip
         if self._flight_start is None:
@@ -147,8 +150,11 @@ class VehicleFlight:
         self._enter("flying")
 
     def _start_keeper(self, note: str) -> None:
+        key_path = self.stack.config.key_path
         self.keeper = LinkKeeper(
-            url=f"udpout:127.0.0.1:{self.procs.gcs_port}", sysid=self.procs.sysid
+            url=f"udpout:127.0.0.1:{self.procs.gcs_port}",
+            sysid=self.procs.sysid,
+            key=read_key_file(key_path) if key_path is not None else None,
         ).start()
         self._echo(note)
         self._enter("watching")

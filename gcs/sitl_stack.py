@@ -53,6 +53,8 @@ class StackConfig:
     mission_path: Path | None = None  # given with autostart_s: the companion loads it
     autostart_s: float | None = None  # the companion arms and starts the mission itself
     declination_deg: float = CORK_DECLINATION_DEG
+    key_path: Path | None = None  # MAVLink 2 signing key of the ground-station links
+    unsigned_urls: tuple[str, ...] = ()  # with key_path: extra_gcs_urls left unsigned
     mag_calibration: bool = True  # calibrate each compass before its companion starts
 
     def params(self) -> dict[str, float]:
@@ -74,6 +76,11 @@ class StackConfig:
             raise ValueError(f"speed must be > 0, got {self.speed!r}")
         if self.autostart_s is not None and self.mission_path is None:
             raise ValueError("autostart_s needs mission_path")
+        if self.unsigned_urls and self.key_path is None:
+            raise ValueError("unsigned_urls needs key_path")
+        for url in self.unsigned_urls:
+            if url not in self.extra_gcs_urls:
+                raise ValueError(f"unsigned link {url!r} is not one of {self.extra_gcs_urls}")
 
 
 @dataclass
@@ -225,6 +232,10 @@ class Stack:
         ]  # fmt: skip
         for url in gcs_urls:
             companion_args += ["--gcs", url]
+        if cfg.key_path is not None:
+            companion_args += ["--key", str(cfg.key_path)]
+            for url in cfg.unsigned_urls:
+                companion_args += ["--unsigned-link", url]
         if cfg.autostart_s is not None:
             companion_args += ["--mission", str(cfg.mission_path),
                                "--autostart", f"{cfg.autostart_s:g}"]  # fmt: skip

@@ -234,6 +234,7 @@ def vehicle_summary(
         "seed": stack.seed,
         "wind": stack.wind,
         "faults": list(stack.faults.specs),
+        "signing_key": _fingerprint(stack.key_path),
         "mission": str(config.mission_path),
         "log_path": str(log_path) if log_path is not None else None,
         "log_complete": None,
@@ -256,6 +257,15 @@ def vehicle_summary(
     return summary
 
 
+def _fingerprint(key_path: Path | None) -> str | None:
+    """The signing key's fingerprint (never the key), None for an unsigned run."""
+    if key_path is None:
+        return None
+    from companion.signing import read_key_file
+
+    return read_key_file(key_path).fingerprint
+
+
 def _number(value, digits: int = 2, unit: str = "") -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
@@ -273,7 +283,8 @@ def summary_lines(summary: dict) -> list[str]:
         f"vehicle {summary['vehicle_id']}: mission {status}",
         f"  estimator {summary['estimator']}, sensors {summary['sensor_profile']}, "
         f"GPS {summary['gps_profile']}, IMU {summary['imu_hz']:g} Hz, {summary['clock']}, "
-        f"seed {summary['seed']}, faults: {' '.join(summary['faults']) or 'none'}",
+        f"seed {summary['seed']}, faults: {' '.join(summary['faults']) or 'none'}"
+        + (f", signed (key {summary['signing_key']})" if summary.get("signing_key") else ""),
         "  compass hard-iron offset "
         + (
             ", ".join(f"{v:.4f}" for v in summary["compass_offset_gauss"]) + " gauss (calibrated)"
