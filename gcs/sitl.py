@@ -25,7 +25,7 @@ from gcs.errors import MissionFileError
 from gcs.mission_summary import summarize
 from gcs.missions import read_mission, write_mission
 from gcs.sitl_faults import parse_faults
-from gcs.sitl_missions import default_mission
+from gcs.sitl_missions import FLEET_CLEARANCE_M, default_mission, fleet_spacing_m
 from gcs.sitl_procs import ChildError
 from gcs.sitl_stack import CORK_DECLINATION_DEG, ESTIMATORS, PROFILES, Stack, StackConfig
 
@@ -46,6 +46,16 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (value > 0 and math.isfinite(value)):
         raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def _not_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
     return value
 
 
@@ -180,6 +190,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="fly N vehicles at once, each its own simulator and companion",
     )
     run.add_argument(
+        "--spacing",
+        type=_not_negative,
+        metavar="M",
+        help="with --vehicles: vehicle k takes off k x M metres east of the first and flies "
+        "the mission moved as far east (default: the mission's east-west extent + "
+        f"{FLEET_CLEARANCE_M:g} m, so that no two planned paths come closer than that)",
+    )
+    run.add_argument(
         "--summary-json", type=Path, metavar="FILE", help="also write the summary as JSON to FILE"
     )
     run.add_argument("--quiet", action="store_true", help="print only the summary")
@@ -285,6 +303,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.autostart is not None and args.autostart < 0:
         raise ValueError(f"--autostart {args.autostart!r} must be >= 0")
     start_s = args.autostart if args.autostart is not None else ARM_AFTER_S
+    spacing_m = 0.0
+    if args.vehicles > 1:
+        spacing_m = args.spacing if args.spacing is not None else fleet_spacing_m(mission)
+        print(f"quad-sitl: {args.vehicles} vehicles, homes and missions {spacing_m:g} m apart "
+              "(east)", flush=True)  # fmt: skip
     config = RunConfig(
         stack=_stack_config(
             args,
@@ -295,6 +318,7 @@ def _run(args: argparse.Namespace) -> int:
             companion_params=_params(args.param),
             mission_path=mission_path,
             autostart_s=args.autostart,
+            spacing_m=spacing_m,
         ),
         mission_path=mission_path,
         max_sim_s=args.max_sim_time or planned_max_sim_s(mission, start_s),
@@ -311,15 +335,17 @@ def _run(args: argparse.Namespace) -> int:
     summaries = []
     for outcome in result.outcomes:
         log_path = result.log_paths.get(outcome.vehicle_id)
+        flown_path = outcome.mission_path or mission_path
+        flown = mission if flown_path == mission_path else read_mission(flown_path)
         report_path, report_error = summary_md, None
         if args.report and log_path is not None:
             suffix = "" if len(result.outcomes) == 1 else f"_{outcome.vehicle_id}"
             report_path, report_error = log_report(
-                log_path, mission_path, out_dir / f"report{suffix}"
+                log_path, flown_path, out_dir / f"report{suffix}"
             )
         summary = vehicle_summary(
             config=config,
-            mission=mission,
+            mission=flown,
             outcome=outcome,
             log_path=log_path,
             report_path=report_path or summary_md,

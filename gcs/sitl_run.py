@@ -67,6 +67,8 @@ class VehicleOutcome:
     companion_killed_at_s: float | None = None
     sim_reported_silence: bool = False
     compass_offset_gauss: tuple[float, float, float] | None = None  # None: not calibrated
+    mission_path: Path | None = None  # the mission it flew (a fleet's: moved east)
+    east_offset_m: float = 0.0  # of its home and mission from the first vehicle's
     harness: dict = field(default_factory=dict)  # what the relay and the injector counted
 
 
@@ -91,7 +93,11 @@ class VehicleFlight:
         self.config = config
         self.out = out
         self.prefix = "gcs" if stack.config.vehicles == 1 else f"gcs[{procs.vehicle_id}]"
-        self.outcome = VehicleOutcome(vehicle_id=procs.vehicle_id)
+        self.outcome = VehicleOutcome(
+            vehicle_id=procs.vehicle_id,
+            mission_path=procs.mission_path or config.mission_path,
+            east_offset_m=procs.east_offset_m,
+        )
         if compass := stack.compass_params.get(procs.vehicle_id):
             self.outcome.compass_offset_gauss = tuple(compass[f"COMPASS_OFS_{a}"] for a in "XYZ")
         self.done = False
@@ -140,7 +146,7 @@ class VehicleFlight:
             "--connect", f"udpout:127.0.0.1:{self.procs.gcs_port}",
             "--sysid", str(self.procs.sysid),
             *(["--key", str(key_path)] if key_path is not None else []),
-            "fly", str(self.config.mission_path),
+            "fly", str(self.outcome.mission_path),
         )  # fmt: skip
         if self._flight_start is None:
             self._flight_start = (time.monotonic(), self.sim_time_s)

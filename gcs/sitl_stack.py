@@ -14,13 +14,16 @@ at any point, also half-way through ``start()``.
 from __future__ import annotations
 
 import json
+import math
 import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gcs.missions import read_mission, write_mission
 from gcs.relay import RelayConfig, UdpRelay
 from gcs.sitl_faults import FaultPlan
 from gcs.sitl_garbage import GarbageInjector
+from gcs.sitl_missions import HOME_UCC, shift_home, shift_mission
 from gcs.sitl_procs import Child, ChildError, free_port, python_command
 from gcs.sitl_watch import BusWatch
 
@@ -56,6 +59,7 @@ class StackConfig:
     key_path: Path | None = None  # MAVLink 2 signing key of the ground-station links
     unsigned_urls: tuple[str, ...] = ()  # with key_path: extra_gcs_urls left unsigned
     mag_calibration: bool = True  # calibrate each compass before its companion starts
+    spacing_m: float = 0.0  # vehicle k takes off k x spacing_m east, its mission moved too
 
     def params(self) -> dict[str, float]:
         """The companion parameters the harness sets (the rest keep their defaults)."""
@@ -76,6 +80,8 @@ class StackConfig:
             raise ValueError(f"speed must be > 0, got {self.speed!r}")
         if self.autostart_s is not None and self.mission_path is None:
             raise ValueError("autostart_s needs mission_path")
+        if not (math.isfinite(self.spacing_m) and self.spacing_m >= 0):
+            raise ValueError(f"spacing_m must be >= 0, got {self.spacing_m!r}")
         if self.unsigned_urls and self.key_path is None:
             raise ValueError("unsigned_urls needs key_path")
         for url in self.unsigned_urls:
@@ -90,6 +96,8 @@ class VehicleProcs:
     vehicle_id: str
     sysid: int
     sim: Child
+    east_offset_m: float = 0.0  # of its home and mission, from the first vehicle's
+    mission_path: Path | None = None  # its own mission (the config's, moved east)
     companion: Child | None = None
     companion_gcs_port: int = 0
     relay: UdpRelay | None = None
@@ -149,7 +157,7 @@ class Stack:
         for procs in self.vehicles:
             self._connect(procs)
 
-    def _sim_args(self, vehicle_id: str, seed: int) -> list[str]:
+    def _sim_args(self, vehicle_id: str, seed: int, east_offset_m: float = 0.0) -> list[str]:
         cfg = self.config
         args = [
             "--link", "udpin:127.0.0.1:0",
@@ -157,6 +165,9 @@ class Stack:
             "--imu-hz", f"{cfg.imu_hz:g}", "--seed", str(seed),
             "--vehicle-id", vehicle_id, "--zenoh-connect", self.zenoh_endpoint,
         ]  # fmt: skip
+        if east_offset_m:
+            home = shift_home(HOME_UCC, east_m=east_offset_m)
+            args += ["--home", f"{home.lat_deg:.7f},{home.lon_deg:.7f},{home.alt_m:g}"]
         if cfg.speed is not None:
             args += ["--speed", f"{cfg.speed:g}"]
         if cfg.wind:
@@ -170,12 +181,20 @@ class Stack:
         cfg = self.config
         vehicle_id, sysid = str(index + 1), index + 1
         suffix = "" if cfg.vehicles == 1 else f"_{vehicle_id}"
+        east_m = index * cfg.spacing_m
+        mission_path = cfg.mission_path
+        if mission_path is not None and cfg.vehicles > 1:
+            mission_path = cfg.out_dir / f"mission{suffix}.waypoints"
+            write_mission(shift_mission(read_mission(cfg.mission_path), east_m=east_m),
+                          mission_path)  # fmt: skip
         sim = Child(
             f"sim{suffix}",
-            python_command("sim.cli", *self._sim_args(vehicle_id, cfg.seed + index)),
+            python_command("sim.cli", *self._sim_args(vehicle_id, cfg.seed + index, east_m)),
             log_path=cfg.out_dir / f"sim{suffix}.log",
         )
-        self.vehicles.append(VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim))
+        procs = VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim, east_offset_m=east_m,
+                             mission_path=mission_path)  # fmt: skip
+        self.vehicles.append(procs)
 
     def _calibrate_compasses(self) -> None:
         """As on a real vehicle, before flight: each simulator writes its compass readings
@@ -237,7 +256,7 @@ class Stack:
             for url in cfg.unsigned_urls:
                 companion_args += ["--unsigned-link", url]
         if cfg.autostart_s is not None:
-            companion_args += ["--mission", str(cfg.mission_path),
+            companion_args += ["--mission", str(procs.mission_path),
                                "--autostart", f"{cfg.autostart_s:g}"]  # fmt: skip
         params = {**self.compass_params.get(vehicle_id, {}), **cfg.params()}
         if params:

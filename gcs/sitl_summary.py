@@ -191,8 +191,10 @@ def vehicle_summary(
     report_path: Path,
     total_wall_s: float,
 ) -> dict:
-    """The summary of one vehicle's run (the keys of docs/SITL.md)."""
+    """The summary of one vehicle's run (the keys of docs/SITL.md); ``mission`` is the one
+    it flew (``outcome.mission_path``)."""
     stack = config.stack
+    mission_path = outcome.mission_path or config.mission_path
     waypoints = mission_waypoints(mission)
     summary: dict = {
         "vehicle_id": outcome.vehicle_id,
@@ -235,7 +237,8 @@ def vehicle_summary(
         "wind": stack.wind,
         "faults": list(stack.faults.specs),
         "signing_key": _fingerprint(stack.key_path),
-        "mission": str(config.mission_path),
+        "mission": str(mission_path),
+        "home_east_offset_m": outcome.east_offset_m,
         "log_path": str(log_path) if log_path is not None else None,
         "log_complete": None,
         "log_error": None,
@@ -248,7 +251,7 @@ def vehicle_summary(
         return summary
     try:
         log = read_log(log_path, topics=SUMMARY_TOPICS, partial=True)
-        review = review_flight(log, mission=mission, mission_name=config.mission_path.name)
+        review = review_flight(log, mission=mission, mission_name=mission_path.name)
         summary.update(_log_figures(review, waypoints))
     except (LogError, ValueError) as error:
         summary["log_error"] = str(error)
