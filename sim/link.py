@@ -13,8 +13,13 @@ Clocks:
   `silence_s` of silence the simulator says so and runs on in real time holding the
   last command, until the flight stack answers again.
 - real time with a speed factor: the simulator steps to keep simulated time at
-  speed x wall time, applying the latest command; it says so when the flight stack
-  has been quiet for `silence_s` and holds the last command meanwhile.
+  speed x wall time, applying the latest command, but never more than `max_lag_s` of
+  simulated time past the step that command answers: a flight stack descheduled for
+  0.1 s of wall time at x4 would otherwise fly 0.4 s on a stale command (an unstable
+  attitude loop, a crash). It waits for the answer instead, simulated time falls behind
+  real time, and it says so (and how far behind it fell, at the end); it catches up
+  when the flight stack does. It says so when the flight stack has been quiet for
+  `silence_s`, and holds the last command meanwhile without waiting.
 All timing is by the wall clock only for pacing; simulated time is the step count.
 """
 
@@ -47,6 +52,8 @@ class LinkConfig:
     truth_hz: float = 50.0
     resend_s: float = 0.2
     silence_s: float = 2.0
+    max_lag_s: float = 0.05  # real time: at most this far past the answered step (sim s)
+    behind_note_s: float = 0.1  # real time: say so when this far behind it (wall s)
     link_drop: tuple[Window, ...] = ()
     system_id: int = 1
     component_id: int = 25  # MAV_COMP_ID_USER1: the simulator, not the autopilot
@@ -85,7 +92,9 @@ class SimLink:
         self.received: Counter[str] = Counter()
         self._logged_kinds: set[str] = set()
         self._last_answer_time_us = -1
+        self._last_answer_wall: float | None = None
         self.answers = 0  # valid actuator messages received
+        self.behind_max_s = 0.0  # real time: the most simulated time fell behind (wall s)
         self._running = True
         self._truth_every = max(1, round(vehicle.config.imu_hz / config.truth_hz))
         self._hb_every = max(1, round(vehicle.config.imu_hz))
@@ -121,6 +130,7 @@ class SimLink:
             else None
         )
         self._last_answer_time_us = max(self._last_answer_time_us, msg.time_usec)
+        self._last_answer_wall = time.monotonic()
         self.answers += 1
 
     def poll(self, timeout_s: float) -> bool:
@@ -292,8 +302,18 @@ class SimLink:
         start_sim = veh.time_s
         last_rx_wall = time.monotonic()
         silent = False
+        max_lag_us = round(max(cfg.max_lag_s, 2.0 * veh.dt_imu_s) * 1e6)
+        noted_wall = -math.inf
         while not self._done(duration_s):
             target = start_sim + cfg.speed * (time.monotonic() - start_wall)
+            behind_s = (target - veh.time_s) / cfg.speed
+            if behind_s > cfg.behind_note_s:
+                self.behind_max_s = max(self.behind_max_s, behind_s)
+                if time.monotonic() - noted_wall > 5.0:
+                    noted_wall = time.monotonic()
+                    self._log(f"sim: t={veh.time_s:.2f}s {behind_s:.2f} s (wall) behind real time "
+                              f"x{cfg.speed:g}: the flight stack answers late or the machine "
+                              "is too slow for this speed")  # fmt: skip
             if veh.time_s > target:
                 wait = (veh.time_s - target) / cfg.speed
                 if self.poll(min(wait, 0.05)):
@@ -311,8 +331,17 @@ class SimLink:
             elif quiet <= cfg.silence_s and silent:
                 self._log(f"sim: t={veh.time_s:.2f}s flight stack answering again")
                 silent = False
-            self.send(self.encode_step(veh.last_sample))
+            sample = veh.last_sample
+            self.send(self.encode_step(sample))
+            while self._last_answer_time_us < sample.time_us - max_lag_us and self._running:
+                left = (self._last_answer_wall or -math.inf) + cfg.silence_s - time.monotonic()
+                if left <= 0:
+                    break  # not answering: the silence above, holding the last command
+                if self.poll(min(left, 0.05)):
+                    last_rx_wall = time.monotonic()
             self._advance()
+        self._log(f"sim: real time x{cfg.speed:g}: simulated time fell at most "
+                  f"{self.behind_max_s:.2f} s (wall) behind it")  # fmt: skip
 
     def close(self) -> None:
         self.sock.close()

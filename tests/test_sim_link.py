@@ -115,6 +115,33 @@ def test_real_time_clock_runs_at_the_speed_factor(spawn):
     assert math.isclose(sim_s / wall, 2.0, rel_tol=0.25)
 
 
+def test_real_time_waits_for_a_late_flight_stack_and_says_it_fell_behind(spawn):
+    # At x4 a flight stack descheduled for 0.5 s of wall time would leave the vehicle
+    # 2 s on a stale command; the simulator goes at most 50 ms past the answered step.
+    proc, client = start_sim(spawn, "--speed", "4")
+    answered_us = None
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 0.5:
+        for m in client.receive(0.5):
+            if m.get_type() == "HIL_SENSOR":
+                client.actuators(m.time_usec, [0.0] * 4, armed=False)
+                answered_us = m.time_usec
+    newest_us = answered_us
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 0.5:  # not answering, as when descheduled
+        for m in client.receive(0.1):
+            if m.get_type() == "HIL_SENSOR":
+                newest_us = max(newest_us, m.time_usec)
+    assert newest_us - answered_us <= 50_000 + 4_000, (answered_us, newest_us)
+    client.actuators(newest_us, [0.0] * 4, armed=False)  # answering again: on it goes
+    proc.wait_for(r"s \(wall\) behind real time x4", timeout_s=5)
+    later = client.lockstep(50, [0.0] * 4)
+    assert later[-1].time_usec > newest_us
+    client.close()
+    proc.stop()
+    assert "flight stack quiet" not in proc.output  # 0.5 s is no silence
+
+
 @pytest.mark.parametrize(
     "bad",
     [["--home", "91,0,0"], ["--imu-hz", "-3"], ["--wind", "fast"], ["--gps-loss", "5:2"],
