@@ -18,6 +18,7 @@ ends by ``max_sim_s`` of simulated time at the latest.
 
 from __future__ import annotations
 
+import re
 import signal
 import threading
 import time
@@ -38,6 +39,7 @@ SILENCE_WAIT_S = 20.0  # wall seconds for the simulator to report a killed compa
 RUN_ON_S = 3.0  # wall seconds the simulator runs on after that, for the log to show it
 KEEPER_GRACE_S = 3.0  # wall seconds for the keeper to hear "complete" after the landing
 SIM_SILENCE = "no actuator answer"
+SIM_BEHIND = re.compile(r"fell at most ([0-9.]+) s \(wall\) behind")  # sim.link, real time
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -67,6 +69,7 @@ class VehicleOutcome:
     companion_killed_at_s: float | None = None
     sim_reported_silence: bool = False
     compass_offset_gauss: tuple[float, float, float] | None = None  # None: not calibrated
+    sim_behind_real_time_s: float | None = None  # --speed: the most the simulator fell behind
     mission_path: Path | None = None  # the mission it flew (a fleet's: moved east)
     east_offset_m: float = 0.0  # of its home and mission from the first vehicle's
     harness: dict = field(default_factory=dict)  # what the relay and the injector counted
@@ -101,6 +104,7 @@ class VehicleFlight:
         if compass := stack.compass_params.get(procs.vehicle_id):
             self.outcome.compass_offset_gauss = tuple(compass[f"COMPASS_OFS_{a}"] for a in "XYZ")
         self.done = False
+        self._sim_lines_seen = 0
         self.tries = 0
         self.next_try_sim_s = ARM_AFTER_S
         self.fly: Child | None = None
@@ -169,6 +173,11 @@ class VehicleFlight:
         if self.done:
             return
         procs = self.procs
+        lines = procs.sim.lines
+        for line in lines[self._sim_lines_seen : len(lines)]:
+            if "behind real time" in line:  # --speed X the machine does not hold
+                self._echo(line)
+        self._sim_lines_seen = len(lines)
         kill_s = self.stack.config.faults.companion_kill_s
         if kill_s is not None and self.outcome.companion_killed_at_s is None:
             if self.sim_time_s >= kill_s:
@@ -321,6 +330,10 @@ def run_mission(config: RunConfig, *, out: Callable[[str], None] = print) -> Run
             for flight in flights:
                 flight.close()
             log_paths = stack.stop()
+            for flight in flights:
+                lines = flight.procs.sim.lines
+                behind = [float(m[1]) for line in lines if (m := SIM_BEHIND.search(line))]
+                flight.outcome.sim_behind_real_time_s = behind[-1] if behind else None
         finally:
             if main_thread:
                 signal.signal(signal.SIGINT, previous_int)

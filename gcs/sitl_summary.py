@@ -227,6 +227,7 @@ def vehicle_summary(
         "companion_killed_at_s": outcome.companion_killed_at_s,
         "sim_reported_silence": outcome.sim_reported_silence,
         "compass_offset_gauss": outcome.compass_offset_gauss,
+        "sim_behind_real_time_s": outcome.sim_behind_real_time_s,
         "harness": outcome.harness,
         "estimator": stack.estimator,
         "sensor_profile": stack.sensor_profile,
@@ -275,6 +276,25 @@ def _number(value, digits: int = 2, unit: str = "") -> str:
     return f"{value:.{digits}f}{unit}"
 
 
+SPEED_HELD_FRACTION = 0.9  # a --speed X run whose flight ran below this x X did not hold X
+
+
+def _speed_lines(summary: dict) -> list[str]:
+    """A --speed X run: how far the simulator fell behind real time, and a warning when the
+    flight's speed-up shows that this machine did not hold X."""
+    behind_s = summary.get("sim_behind_real_time_s")
+    if not summary["clock"].startswith("x") or behind_s is None:
+        return []
+    lines = [f"  real time {summary['clock']}: the simulator fell at most {behind_s:.2f} s "
+             "(wall) behind it, waiting for the companion"]  # fmt: skip
+    asked = float(summary["clock"][1:])
+    speedup = summary["speedup"]
+    if speedup is not None and speedup < SPEED_HELD_FRACTION * asked:
+        lines.append(f"  WARNING: real time {summary['clock']} not held on this machine (flight "
+                     f"speed-up {speedup:.1f}x): lower --speed, or use lockstep")  # fmt: skip
+    return lines
+
+
 def summary_lines(summary: dict) -> list[str]:
     att = summary["attitude_rmse_deg"]
     errors = ", ".join(
@@ -297,6 +317,7 @@ def summary_lines(summary: dict) -> list[str]:
         f"  mission time {_number(summary['mission_time_s'], 1, ' s')} (sim), "
         f"flight wall time {_number(summary['wall_time_s'], 1, ' s')}, "
         f"speed-up {_number(summary['speedup'], 1, 'x')}",
+        *_speed_lines(summary),
         f"  attitude RMSE roll {_number(att['roll'])}, pitch {_number(att['pitch'])}, "
         f"yaw {_number(att['yaw'])} deg",
         f"  horizontal RMSE: GPS filter {_number(summary['kf_h_rmse_m'])} m, "

@@ -59,6 +59,22 @@ def test_the_readme_command_flies_the_default_survey_to_the_ground(spawn, tmp_pa
     assert summary["attitude_rmse_deg"]["yaw"] < YAW_RMSE_CALIBRATED_DEG, detail
 
 
+def test_a_speed_the_machine_cannot_hold_still_flies_the_mission_and_says_so(spawn, tmp_path):
+    # The stack runs the 50 Hz test mission at about 10x in lockstep here: x30 is beyond
+    # it. The simulator waits for the companion rather than fly on stale commands (which
+    # crashed --speed 4 under load), falls behind real time, and the summary says so.
+    mission = str(short_mission(tmp_path, COMBINATION_POINTS_NE_M))
+    summary, proc = run_sitl(spawn, tmp_path, "--mission", mission, "--imu-hz", TEST_IMU_HZ,
+                             "--speed", "30")  # fmt: skip
+    problems = mission_problems(summary)
+    assert not problems, "\n".join([*problems, describe(summary)])
+    assert summary["hard_landings_s"] == [], describe(summary)
+    assert summary["speedup"] < 0.9 * 30, describe(summary)
+    assert summary["sim_behind_real_time_s"] > 1.0, summary["sim_behind_real_time_s"]
+    assert "WARNING: real time x30 not held on this machine" in proc.output
+    assert "behind real time x30" in proc.output  # said during the flight, not only after
+
+
 # A known defect, recorded rather than hidden: the EKF in the tree misses the seed-GPS
 # waypoints by 17-19 m (tilt error 3 deg in flight); the flight-robust EKF that fixes it
 # (53e7799) does not yet pass the closed-loop hover test. strict: fails once it flies.
