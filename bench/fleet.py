@@ -20,7 +20,12 @@ Zenoh telemetry is off (``--no-zenoh``) unless ``--zenoh``: then every simulator
 companion publishes to a recorder (``quad-logs record``) that writes each vehicle to its
 own MCAP file, and the row says how many files were written.
 
-    python bench/fleet.py [--steps 1,2,4,6,8,10,12] [--estimator cf1] [--zenoh] [--json FILE]
+``--imu-hz 250,50`` steps through the vehicle counts once per IMU rate (``quad-sim
+--imu-hz``; the companion follows the simulator's sensor time stamps): the product's
+default is 250 Hz, the report's rate 50 Hz. Each rate has its own ``vehicles_max``.
+
+    python bench/fleet.py [--steps 1,2,4,6,8,10,12] [--imu-hz 250[,50]] [--estimator cf1]
+                          [--zenoh] [--json FILE]
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ class VehicleResult:
 @dataclass
 class StepResult:
     vehicles: int
+    imu_hz: float = 250.0
     completed: int = 0
     max_lag_s: float = 0.0
     final_lag_s: float = 0.0  # the largest lag at the end of the flights
@@ -149,8 +155,10 @@ def _home(index: int) -> tuple[float, float, float]:
     return round(float(lat), 7), round(float(lon), 7), float(alt)
 
 
-def run_step(n: int, *, estimator: str, zenoh: bool, out_dir: Path) -> StepResult:
-    result = StepResult(vehicles=n)
+def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Path) -> StepResult:
+    result = StepResult(vehicles=n, imu_hz=imu_hz)
+    out_dir = out_dir / f"imu{imu_hz:g}"
+    out_dir.mkdir(parents=True, exist_ok=True)
     monitor = Monitor()
     children: list[Child] = []
     started = time.monotonic()
@@ -169,6 +177,7 @@ def run_step(n: int, *, estimator: str, zenoh: bool, out_dir: Path) -> StepResul
             home = _home(i - 1)
             sim = Child(f"sim{i}", python_command(
                 "sim.cli", "--link", "udpin:127.0.0.1:0", "--speed", "1", "--seed", str(i),
+                "--imu-hz", f"{imu_hz:g}",
                 "--home", ",".join(f"{v:.7f}" for v in home), "--vehicle-id", str(i),
                 "--gps-profile", "modern", "--sensor-profile", "modern", *zenoh_args,
             ), log_path=out_dir / f"sim_{n}_{i}.log")  # fmt: skip
@@ -305,25 +314,23 @@ class _Flight:
         return used
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", default="1,2,4,6,8,10,12,14,16",
-                        help="vehicle counts to try, in order (default 1,2,4,...,16)")  # fmt: skip
-    parser.add_argument("--estimator", default="cf1", help="the companions' (default cf1, theirs)")
-    parser.add_argument("--lag-limit", type=float, default=1.0, metavar="S")
-    parser.add_argument("--zenoh", action="store_true", help="telemetry on, and recorded")
-    parser.add_argument("--out", type=Path, default=None, help="logs (default a temp dir)")
-    parser.add_argument("--json", type=Path, default=None, metavar="FILE")
-    args = parser.parse_args(argv)
-    steps = [int(s) for s in args.steps.split(",")]
-    out_dir = args.out or Path(tempfile.mkdtemp(prefix="fleet_"))
-    out_dir.mkdir(parents=True, exist_ok=True)
+def _rates(text: str) -> list[float]:
+    try:
+        rates = [float(r) for r in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of rates") from None
+    if not rates or not all(r > 0 for r in rates):
+        raise argparse.ArgumentTypeError(f"{text!r}: rates must be positive")
+    return rates
+
+
+def step_rate(args: argparse.Namespace, imu_hz: float, out_dir: Path) -> tuple[int, list]:
+    """Step through the vehicle counts at one IMU rate: (vehicles_max, rows)."""
     rows: list[StepResult] = []
     vehicles_max = 0
-    print(f"{'N':>3} {'done':>5} {'max lag s':>9} {'end lag':>7} {'sim':>5} {'comp':>5} "
-          f"{'gcs':>5} {'load':>5} {'wall s':>7}  result")  # fmt: skip
-    for n in steps:
-        row = run_step(n, estimator=args.estimator, zenoh=args.zenoh, out_dir=out_dir)
+    for n in (int(s) for s in args.steps.split(",")):
+        row = run_step(n, estimator=args.estimator, zenoh=args.zenoh, imu_hz=imu_hz,
+                       out_dir=out_dir)  # fmt: skip
         if not row.reason:
             failed = [v for v in row.per_vehicle if not v.completed]
             lagging = [v for v in row.per_vehicle if not v.max_lag_s <= args.lag_limit]
@@ -336,24 +343,51 @@ def main(argv: list[str] | None = None) -> int:
         row.passed = not row.reason
         rows.append(row)
         sim, comp, gcs = (row.cpu_by_role.get(r, 0.0) for r in ("sim", "companion", "gcs"))
-        print(f"{n:>3} {row.completed:>2}/{n:<2} {row.max_lag_s:>9.2f} {row.final_lag_s:>7.2f} "
-              f"{sim:>5.3f} {comp:>5.3f} {gcs:>5.3f} "
+        print(f"{imu_hz:>4g} {n:>3} {row.completed:>2}/{n:<2} {row.max_lag_s:>9.2f} "
+              f"{row.final_lag_s:>7.2f} {sim:>5.3f} {comp:>5.3f} {gcs:>5.3f} "
               f"{row.load_avg_1min:>5.2f} {row.wall_s:>7.1f}  "
               f"{'ok' if row.passed else row.reason}", flush=True)  # fmt: skip
         if not row.passed:
             break
         vehicles_max = n
-    print(f"vehicles_max {vehicles_max} (lag limit {args.lag_limit:g} s, estimator "
-          f"{args.estimator}, zenoh {'on' if args.zenoh else 'off'}, {os.cpu_count()} CPUs; "
-          f"logs in {out_dir})")  # fmt: skip
+    return vehicles_max, rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", default="1,2,4,6,8,10,12,14,16",
+                        help="vehicle counts to try, in order (default 1,2,4,...,16)")  # fmt: skip
+    parser.add_argument("--imu-hz", type=_rates, default=[250.0], metavar="HZ[,HZ...]",
+                        help="IMU rates, each stepped through the counts (default 250, the "
+                        "product's; the report's is 50)")  # fmt: skip
+    parser.add_argument("--estimator", default="cf1", help="the companions' (default cf1, theirs)")
+    parser.add_argument("--lag-limit", type=float, default=1.0, metavar="S")
+    parser.add_argument("--zenoh", action="store_true", help="telemetry on, and recorded")
+    parser.add_argument("--out", type=Path, default=None, help="logs (default a temp dir)")
+    parser.add_argument("--json", type=Path, default=None, metavar="FILE")
+    args = parser.parse_args(argv)
+    out_dir = args.out or Path(tempfile.mkdtemp(prefix="fleet_"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    print(f"{'IMU':>4} {'N':>3} {'done':>5} {'max lag s':>9} {'end lag':>7} {'sim':>5} "
+          f"{'comp':>5} {'gcs':>5} {'load':>5} {'wall s':>7}  result")  # fmt: skip
+    by_rate = {}
+    for imu_hz in args.imu_hz:
+        vehicles_max, rows = step_rate(args, imu_hz, out_dir)
+        by_rate[imu_hz] = (vehicles_max, rows)
+        print(f"vehicles_max {vehicles_max} at IMU {imu_hz:g} Hz (lag limit {args.lag_limit:g} s, "
+              f"estimator {args.estimator}, zenoh {'on' if args.zenoh else 'off'}, "
+              f"{os.cpu_count()} CPUs; logs in {out_dir})", flush=True)  # fmt: skip
     if args.json is not None:
+        first = args.imu_hz[0]
         document = {
-            "vehicles_max": vehicles_max,
+            "vehicles_max": by_rate[first][0],  # at the first rate given (default 250 Hz)
+            "imu_hz": first,
+            "vehicles_max_by_imu_hz": {f"{hz:g}": vmax for hz, (vmax, _) in by_rate.items()},
             "lag_limit_s": args.lag_limit,
             "estimator": args.estimator,
             "zenoh": args.zenoh,
             "cpus": os.cpu_count(),
-            "steps": [asdict(row) for row in rows],
+            "steps": [asdict(row) for _, rows in by_rate.values() for row in rows],
         }
         args.json.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
     return 0
