@@ -6,9 +6,15 @@ The story: refuse a mission that does not end with NAV_LAND or NAV_RETURN_TO_LAU
 it is reached; start (AUTO + MISSION_START); then print a progress line once a second
 (item n/m, distance to go, ETA) and one line per STATUSTEXT or MISSION_ITEM_REACHED.
 Success: the mission is complete (MISSION_CURRENT state COMPLETE or the last item
-reached) and the vehicle is on the ground (EXTENDED_SYS_STATE) and disarmed. Failure:
-VehicleRefused when the vehicle disarms before the end or leaves AUTO; LinkTimeout when
-the heartbeat stops or the mission outlasts `max_time_s`.
+reached) and the vehicle is on the ground (EXTENDED_SYS_STATE) and disarmed.
+
+When the autopilot itself leaves AUTO (a failsafe: LOITER or BRAKE to hold through a GPS
+loss, RTL, LAND), fly keeps following, as QGroundControl and MAVProxy do: it says so,
+says when the mission resumes (AUTO again), and ends when the mission does or when the
+vehicle is down. Failure: VehicleRefused when the vehicle disarms or lands before the
+mission ended (naming the mode it came down in), or is switched to a mode no failsafe
+chooses (GUIDED, STABILIZE: another ground station took it); LinkTimeout when the
+heartbeat stops or the mission outlasts `max_time_s`.
 """
 
 from __future__ import annotations
@@ -30,6 +36,9 @@ from gcs.wire import global_position
 LANDED_ON_GROUND = 1
 MISSION_STATE_COMPLETE = 5
 TAKEOFF_FRACTION = 0.9
+# Modes an autopilot switches to by itself in a failsafe (ArduCopter: GPS loss, GCS loss,
+# battery, geofence): the mission may resume, or the vehicle returns or lands.
+FAILSAFE_MODES = ("LOITER", "BRAKE", "RTL", "LAND")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -175,6 +184,7 @@ def fly(
         out("mission started")
         deadline_s = started_s + max_time_s
         next_line_s = time.monotonic()
+        away_in: str | None = None  # the mode the autopilot left AUTO for, if it has
         while True:
             now_s = time.monotonic()
             if now_s > deadline_s:
@@ -195,16 +205,26 @@ def fly(
                 )
                 return FlyResult(items=len(mission.items), duration_s=time.monotonic() - started_s)
             if not progress.complete:
+                at = f"at item {progress.current_seq}/{progress.total}"
                 if link.armed is False:
-                    raise VehicleRefused(
-                        f"the vehicle disarmed at item {progress.current_seq}/{progress.total} "
-                        "before the mission ended"
-                    )
-                if link.mode not in (None, "AUTO"):
-                    raise VehicleRefused(
-                        f"the vehicle left AUTO for {link.mode} at item "
-                        f"{progress.current_seq}/{progress.total}"
-                    )
+                    # LAND and RTL end on the ground; EXTENDED_SYS_STATE may come later
+                    if away_in in ("LAND", "RTL") or (away_in is not None and landed):
+                        raise VehicleRefused(
+                            f"the vehicle landed in {away_in} and disarmed {at}, before the "
+                            "mission ended"
+                        )
+                    raise VehicleRefused(f"the vehicle disarmed {at} before the mission ended")
+                mode = link.mode
+                if mode not in (None, "AUTO", *FAILSAFE_MODES):
+                    raise VehicleRefused(f"the vehicle left AUTO for {mode} {at}")
+                if mode in FAILSAFE_MODES and mode != away_in:
+                    change = "left AUTO for" if away_in is None else f"went from {away_in} to"
+                    out(f"the vehicle {change} {mode} {at}; following it until the "
+                        "mission resumes or the vehicle is down")  # fmt: skip
+                    away_in = mode
+                elif mode == "AUTO" and away_in is not None:
+                    out(f"mission resumed in AUTO {at}")
+                    away_in = None
             if time.monotonic() >= next_line_s:
                 out(progress.line())
                 next_line_s = time.monotonic() + progress_interval_s

@@ -3,10 +3,11 @@
 Per vehicle, by default: wait for ``ARM_AFTER_S`` of simulated sensor data, then run
 ``quad-gcs fly MISSION`` (again, up to ``ARM_TRIES`` times, while the vehicle refuses to
 arm because its estimates have not settled). ``fly`` exits 0 when the mission ended with
-the vehicle landed and disarmed. When it stops following earlier (the vehicle left AUTO,
-say to hold through a GPS loss, or the link went quiet), a ``LinkKeeper`` takes over the
-ground-station link and the harness watches, bounded, until the vehicle is on the ground
-and disarmed: the mission counts as completed if the vehicle then reports it complete.
+the vehicle landed and disarmed (it follows the vehicle through a failsafe hold). When it
+stops following earlier (a failsafe landed the vehicle, or the link went quiet), a
+``LinkKeeper`` takes over the ground-station link and the harness watches, bounded, until
+the vehicle is on the ground and disarmed: the mission counts as completed if the vehicle
+then reports it complete.
 
 With ``autostart_s`` the companion arms and starts the mission itself at that simulated
 time (the timing of fault windows is then the same from run to run); the keeper is the

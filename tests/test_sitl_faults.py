@@ -3,7 +3,11 @@
 Faults in the flight itself use ``--autostart 10``: the companion starts the mission at
 10 s of simulated time, so the timeline is the same in every run: take-off to 10 m until
 about 17 s, the east leg until about 30 s, the north leg until 43 s, the west leg until
-56 s, then return and land. Faults of the ground-station link fly with ``quad-gcs fly``.
+56 s, then return and land. Faults of the ground-station link fly with ``quad-gcs fly``,
+and so do the GPS losses that show what ``fly`` does when a failsafe takes the vehicle
+out of AUTO: those run in real time x2 (``--speed 2``), where ``fly``'s wall-clock steps
+put the mission start at about 25 s of simulated time (35 s under heavy load) and the
+loss at 40 s falls on a leg of the mission.
 The flights are flown two at a time, ahead of the tests that read them (``RunPool``).
 """
 
@@ -34,6 +38,10 @@ RUNS = {
         *AUTOSTART, "--fault", "gps-loss:20:30"),
     "test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle": (
         *AUTOSTART, "--fault", "gps-loss:20:1000", "--max-sim-time", "400"),
+    "test_fly_follows_the_vehicle_through_a_gps_hold_and_on_when_the_mission_resumes": (
+        "--speed", "2", "--fault", "gps-loss:40:50"),
+    "test_fly_reports_a_failsafe_landing_before_the_mission_ended_and_exits_1": (
+        "--speed", "2", "--fault", "gps-loss:40:1000", "--max-sim-time", "300"),
     "test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump": (
         *AUTOSTART, "--fault", "gps-glitch:20:25"),
     # the companion's failsafe counts wall seconds; 2 s (of 1 Hz heartbeats) is about
@@ -102,6 +110,32 @@ def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(flight):
     log = flight_log(summary)
     landing = [t for t, s, x in events(log) if s == "companion" and "-> land" in x]
     assert landing and landing[0] > 20.0, detail
+
+
+def test_fly_follows_the_vehicle_through_a_gps_hold_and_on_when_the_mission_resumes(flight):
+    summary, run_dir = flight
+    detail = describe(summary)
+    fly_lines = (run_dir / "run" / "gcs.log").read_text().splitlines()
+    assert "gps" in summary["failsafes"], detail
+    assert summary["gcs_exit_code"] == 0, fly_lines[-10:]  # fly itself saw it through
+    assert summary["completed"] is True and summary["landed_disarmed"] is True, detail
+    left = [i for i, x in enumerate(fly_lines) if x.startswith("the vehicle left AUTO for LOITER")]
+    resumed = [i for i, x in enumerate(fly_lines) if x.startswith("mission resumed in AUTO")]
+    assert left and resumed and left[0] < resumed[0], fly_lines
+    assert fly_lines[-1].startswith("mission complete, landed and disarmed"), fly_lines[-5:]
+    assert_waypoints_reached(summary)
+
+
+def test_fly_reports_a_failsafe_landing_before_the_mission_ended_and_exits_1(flight):
+    summary, run_dir = flight
+    detail = describe(summary)
+    fly_lines = (run_dir / "run" / "gcs.log").read_text().splitlines()
+    assert "position" in summary["failsafes"], detail
+    assert summary["completed"] is False and summary["landed_disarmed"] is True, detail
+    assert summary["gcs_exit_code"] == 1, fly_lines[-10:]
+    assert any(x.startswith("the vehicle left AUTO for LOITER") for x in fly_lines), fly_lines
+    assert any(x.startswith("the vehicle went from LOITER to LAND") for x in fly_lines)
+    assert "landed in LAND and disarmed at item" in summary["gcs_error"], detail
 
 
 def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(flight):
