@@ -65,13 +65,18 @@ XY_WEIGHTS = {
 # seconds. Tilt RMSE on the seed sensors, 60 s survey of bench/flights.py (seed 0,
 # truth-flown), report defaults -> these: cf1 5.26 -> 1.36 deg, cf2 5.87 -> 1.41,
 # kinematic_kf 5.76 -> 1.61, static_kf 5.75 -> 1.27 (0.70 on the modern sensors; its yaw
-# measurement variance mattered most), ekf 5.4 -> 3.20.
+# measurement variance mattered most). ekf: its defaults are for flight (adaptive R, rest
+# detection) but its initial gyro-bias variance, (0.1 rad/s)^2, is for an uncalibrated gyro
+# (19.2); calibrated here, (0.5 deg/s)^2 (the 2 s mean's own error is 0.004 deg/s). With
+# (0.1 rad/s)^2 the bias, not learnt in motion, kept the tilt variance at ~4 deg, the
+# drag-dominated accelerometer steered the tilt and the closed-loop hover of
+# tests/test_control_flight.py oscillated to 17.7 deg; with this, 0.04 deg.
 FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {
     "cf1": {"tau_s": 20.0},
     "cf2": {"kp": 0.05, "ki": 0.001},
     "kinematic_kf": {"accel_var": (0.1, 0.1, 0.1), "tilt_noise_var_per_s": 2e-7},
     "static_kf": {"angle_var": (2.7, 2.7, 0.1), "angle_psd": 1e-8, "bias_psd": 1e-10},
-    "ekf": {"accel_var": 0.02},
+    "ekf": {"initial_bias_var": math.radians(0.5) ** 2},
 }
 
 

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from companion.attitude.complex_step import atan2_cs, complex_step_jacobian
-from companion.attitude.ekf import gravity_direction, process_jacobian, yaw_of
+from companion.attitude.ekf import field_azimuth, gravity_direction, process_jacobian
 from companion.attitude.rotations import (
     down_in_body,
-    euler_from_quat,
     expm_s,
     quat_exp,
     quat_from_euler,
+    quat_to_rotmat,
 )
 
 
@@ -95,10 +95,18 @@ def test_ekf_accelerometer_jacobian_is_minus_skew_of_the_down_axis():
     assert not h[:, 3:].any()
 
 
-def test_ekf_heading_jacobian_is_the_yaw_row_of_3_19():
+def test_ekf_heading_jacobian_is_the_derivative_of_the_field_azimuth():
     roll, pitch, yaw = 0.4, -0.3, 3.1  # near the +-180 degree wrap
     q = quat_from_euler(roll, pitch, yaw)
-    h = complex_step_jacobian(lambda e: yaw_of(e, q), (0.0,) * 6, columns=(0, 1, 2))
-    expected = [0.0, math.sin(roll) / math.cos(pitch), math.cos(roll) / math.cos(pitch)]
-    assert np.allclose(h[0, :3], expected, atol=1e-12, rtol=0)
-    assert yaw_of((0.0, 0.0, 0.0), q)[0].real == pytest.approx(euler_from_quat(q)[2])
+    m = np.array([0.15, -0.05, 0.43])  # gauss, in the body
+    h = complex_step_jacobian(lambda e: field_azimuth(e, q, m), (0.0, 0.0, 0.0))
+    # n = Rot Exp(dtheta) m = Rot (m + dtheta x m) to first order, so dn/d(dtheta) =
+    # -Rot [m]x; azimuth = atan2(n_E, n_N), d azimuth = (n_N dn_E - n_E dn_N) / |n_h|^2
+    rot = quat_to_rotmat(q)
+    n = rot @ m
+    dn = -rot @ _skew(m)
+    expected = (n[0] * dn[1] - n[1] * dn[0]) / (n[0] ** 2 + n[1] ** 2)
+    assert np.allclose(h[0], expected, atol=1e-12, rtol=0)
+    assert field_azimuth((0.0, 0.0, 0.0), q, m)[0].real == pytest.approx(math.atan2(n[1], n[0]))
+    # a turn s about the vertical (the body's down axis) moves the azimuth by exactly s
+    assert float(h[0] @ np.array(down_in_body(q))) == pytest.approx(1.0, abs=1e-12)

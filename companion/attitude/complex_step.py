@@ -35,23 +35,21 @@ def complex_step_jacobian(
         raise ValueError(f"step must be positive and finite, got {step!r}")
     x0 = [complex(float(v)) for v in x]
     n = len(x0)
-    wanted = range(n) if columns is None else set(columns)
+    cols = range(n) if columns is None else tuple(columns)
+    if not cols:
+        raise ValueError("no columns to differentiate")
     inv_step = 1.0 / step
-    rows = []
-    m = None
-    for j in range(n):
-        if j not in wanted:
-            rows.append(None)
-            continue
+    found = []
+    for j in cols:
         xp = x0.copy()
         xp[j] = complex(x0[j].real, step)
-        row = [v.imag * inv_step for v in f(xp)]
-        m = len(row)
-        rows.append(row)
-    if m is None:
-        raise ValueError("no columns to differentiate")
-    zero = [0.0] * m
-    return np.array([zero if r is None else r for r in rows]).T
+        found.append([v.imag * inv_step for v in f(xp)])
+    jac = np.array(found).T
+    if columns is None:
+        return jac
+    out = np.zeros((jac.shape[0], n))
+    out[:, cols] = jac
+    return out
 
 
 def atan2_cs(y: complex, x: complex) -> complex:

@@ -6,14 +6,17 @@ vector in the body frame): the multiplicative form of the EKF, which keeps q a u
 quaternion instead of carrying its four components with a singular covariance.
 
 Process (5.16), (5.18): q[k] = q[k-1] (x) Exp((w - b) Ts), b[k] = b[k-1].
-Measurements (5.17), (5.19):
-- accelerometer direction z = a / |a| = -(Rot e3) at rest (specific force), with
-  adaptive R (R grows with | |a| - g |) and a gate (CommonParams.accel_gate_mps2);
-- magnetic heading: the tilt-compensated heading of the magnetometer (rotations.
-  magnetic_heading, with the filter's own roll and pitch), compared with the yaw of q.
-  Only the direction of north matters, so neither the field's strength nor its
-  inclination is needed, and a disturbed field cannot tilt the estimate. Samples whose
-  field strength or dip angle strays from their running means are rejected.
+Measurements (5.17), (5.19), each with the gain (5.10) and covariance update (5.11):
+- accelerometer, unnormalised: z = a (m/s^2, specific force), h = -g Rot e3, with R
+  adapted to the innovations' low-frequency power in motion and the report's rest R
+  (19.4) at rest; in motion the bias is a consider state (not learnt from the
+  accelerometer), and a gate (CommonParams.accel_gate_mps2);
+- zero-rate update at rest (RestDetector): z = w, h = b;
+- magnetic heading: the azimuth of the measured field turned into NED (field_azimuth),
+  at most mag_update_hz. Its correction turns the estimate about the vertical only and
+  never touches the bias, so no field, however disturbed (hard iron, a magnet), can tilt
+  the estimate through it; samples whose field strength or dip angle strays from their
+  running means are rejected.
 
 The Jacobians A (5.20) and C (5.21) come from complex-step differentiation (5.26,
 complex_step.complex_step_jacobian) of the functions below, written in complex-safe
@@ -27,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import butter
 
 from companion.attitude.base import (
     AttitudeEstimate,
@@ -37,17 +41,22 @@ from companion.attitude.base import (
 )
 from companion.attitude.complex_step import atan2_cs, complex_step_jacobian
 from companion.attitude.rotations import (
+    down_in_body,
     euler_from_quat,
     magnetic_heading,
     quat_exp,
     quat_from_euler,
     quat_multiply,
     quat_normalize,
+    quat_to_rotmat,
     tilt_from_accel,
     wrap_pi,
 )
 
 GYRO_VAR_19_5 = (1.264e-6, 2.221e-6, 0.757e-6)  # (rad/s)^2, (19.5)
+ZERO3 = (0.0, 0.0, 0.0)
+SETTLED_VAR_RAD2 = math.radians(3.0) ** 2  # attitude variance below which it is "known"
+EYE6 = np.eye(6)
 
 
 # -- complex-safe model functions (used with real and complex-step arguments) --------
@@ -90,10 +99,9 @@ def attitude_error_from_bias(dbias, rot_u, u, dt):
 def process_jacobian(rot_u, u, dt) -> np.ndarray:
     """A of (5.20) for the error state [dtheta, db], by complex step (5.26):
     [[d dtheta+/d dtheta, d dtheta+/d db], [0, I]] (the bias is a random walk)."""
-    a = np.eye(6)
-    zero3 = (0.0, 0.0, 0.0)
-    a[:3, :3] = complex_step_jacobian(lambda e: attitude_error_after_step(e, rot_u), zero3)
-    a[:3, 3:] = complex_step_jacobian(lambda e: attitude_error_from_bias(e, rot_u, u, dt), zero3)
+    a = EYE6.copy()
+    a[:3, :3] = complex_step_jacobian(lambda e: attitude_error_after_step(e, rot_u), ZERO3)
+    a[:3, 3:] = complex_step_jacobian(lambda e: attitude_error_from_bias(e, rot_u, u, dt), ZERO3)
     return a
 
 
@@ -103,10 +111,32 @@ def gravity_direction(dx, q):
     return (-2.0 * (x * z - w * y), -2.0 * (y * z + w * x), -(1.0 - 2.0 * (x * x + y * y)))
 
 
-def yaw_of(dx, q):
-    """Yaw of q (x) Exp(dtheta)."""
+def inv3_symmetric(s: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric 3 x 3 matrix by cofactors (faster than numpy's LAPACK
+    call at this size; S of the accelerometer update is positive definite)."""
+    (a, b, c), (_, d, e), (_, _, f) = s.tolist()
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    det = a * c00 + b * c01 + c * c02
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
+
+
+def field_azimuth(dx, q, m):
+    """Azimuth (from north towards east) of the measured field m turned into NED by
+    q (x) Exp(dtheta). Unlike the yaw angle it is defined at any attitude (no gimbal
+    lock at pitch +-90 degrees), and it needs neither the field's strength nor its
+    inclination. A rotation s about the vertical changes it by exactly s; a tilt error
+    changes it too (by up to tan(inclination) times the tilt error), which the
+    Jacobian carries into the innovation variance."""
     w, x, y, z = quat_multiply(q, exp_cs(dx[0], dx[1], dx[2]))
-    return (atan2_cs(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),)
+    mx, my, mz = m
+    north = (
+        (1.0 - 2.0 * (y * y + z * z)) * mx + 2.0 * (x * y - w * z) * my + 2.0 * (x * z + w * y) * mz
+    )
+    east = (
+        2.0 * (x * y + w * z) * mx + (1.0 - 2.0 * (x * x + z * z)) * my + 2.0 * (y * z - w * x) * mz
+    )
+    return (atan2_cs(east, north),)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -114,26 +144,68 @@ class EkfParams(CommonParams):
     """gyro_var_rad2_s2: per-sample gyro variance (19.5), propagated as Ts^2 var.
     attitude_psd: extra attitude random walk (rad^2/s) for what the gyro model misses.
     bias_psd: gyro-bias random walk ((rad/s)^2/s).
-    accel_var: variance of the measured unit gravity direction (19.4, about 2.3e-4).
-    accel_norm_sigma_mps2: adaptive R, R * (1 + ((|a| - g) / sigma)^2).
-    heading_var_rad2: variance of the magnetic heading.
+    accel_var_mps2: R of each accelerometer axis in motion, (m/s^2)^2. At rest the
+        report's R (19.4) is g^2 * 2.3e-4 = 0.022 (m/s^2)^2, but in flight the vehicle's
+        own accelerations dominate (6.4), and a quad-rotor accelerates for seconds on
+        end: treated as white noise they need a large variance. The default, 100, came
+        from the Q/R search of 6.4 (tuning.tune_kalman) on simulated flights with seeds
+        11-13 (not the benchmark's): tilt then follows the calibrated gyro and the
+        accelerometer only removes slow drift, and at rest (accel_rest_var_mps2) it
+        takes over. For handheld motion see HANDHELD.
+    accel_adaptive, accel_adaptive_tau_s, accel_adaptive_avg_s: adaptive R in motion
+        (ExtendedKalmanFilter._adaptive_r), between accel_rest_var_mps2 and
+        accel_var_mps2; off, R is accel_var_mps2.
+    bias_from_accel_in_motion: False (default) keeps the accelerometer from updating
+        the bias while moving (the bias is then a consider state, learnt at rest and
+        from the heading); True is the plain EKF.
+    heading_var_rad2: variance of the magnetic heading per update.
+    mag_update_hz: the heading update runs at most this often (the report's HMC5883L
+        gives at most 75 Hz; heading needs no more, and the IMU loop saves the cost).
     mag_norm_gate, mag_dip_gate_rad: reject a magnetometer sample whose strength differs
         by more than this fraction, or whose dip differs by more than this angle, from
         their running means (time constant mag_ref_tau_s).
-    initial_angle_var_rad2, initial_bias_var: initial covariance (bias: (0.1 rad/s)^2
-        covers the report's 6 deg/s bias, 19.2)."""
+    accel_lowpass_tau_s: 0 (default) uses each accelerometer sample; > 0 low-passes it
+        in the NED frame first (second-order Butterworth, as VQF), which suits handheld
+        motion with short, large accelerations (see HANDHELD).
+    accel_rest_var_mps2: R of the accelerometer while at rest (the report's rest R,
+        19.4, g^2 * 2.3e-4 = 0.022, with margin).
+    rest_*: rest detection (RestDetector): the gyro, accelerometer and magnetometer
+        (relative to its norm) must stay within these RMS deviations from their
+        low-pass (time constant rest_filter_tau_s) and |a| within 0.5 m/s^2 of g, for
+        rest_min_s; at rest the gyro is taken as a direct measurement of its bias
+        (variance rest_gyro_var_factor times the gyro's), the zero-rate update.
+    initial_angle_var_rad2, initial_bias_var: initial covariance (bias, (rad/s)^2:
+        (0.1 rad/s)^2 covers the report's uncalibrated 6 deg/s bias, 19.2). Give a gyro
+        calibrated at rest its residual instead (the companion does, FLIGHT_ESTIMATOR_
+        PARAMS): in motion the bias is not learnt, so this variance keeps feeding the
+        tilt variance, and with it the weight of the accelerometer.
+    bias_limit_rad_s: the estimated bias (beyond gyro_bias_rad_s) is kept within this,
+        10 deg/s (the report's gyro has 6 deg/s)."""
 
     gyro_var_rad2_s2: tuple[float, float, float] = GYRO_VAR_19_5
-    attitude_psd: float = 1e-6
-    bias_psd: float = 1e-8
-    accel_var: float = 2.3e-4
-    accel_norm_sigma_mps2: float = 0.5
-    heading_var_rad2: float = 3e-3
+    attitude_psd: float = 1e-7
+    bias_psd: float = 1e-10
+    accel_var_mps2: float = 100.0
+    accel_adaptive: bool = True
+    bias_from_accel_in_motion: bool = False
+    accel_adaptive_tau_s: float = 2.0
+    accel_adaptive_avg_s: float = 10.0
+    accel_lowpass_tau_s: float = 0.0
+    accel_rest_var_mps2: float = 0.05
+    rest_gyro_rms_rad_s: float = 0.01
+    rest_accel_rms_mps2: float = 0.5
+    rest_mag_rms: float = 0.02
+    rest_min_s: float = 1.5
+    rest_filter_tau_s: float = 0.5
+    rest_gyro_var_factor: float = 10.0
+    heading_var_rad2: float = 0.05
+    mag_update_hz: float = 50.0
     mag_norm_gate: float = 0.15
     mag_dip_gate_rad: float = math.radians(10.0)
     mag_ref_tau_s: float = 30.0
     initial_angle_var_rad2: float = 0.3
     initial_bias_var: float = 0.01
+    bias_limit_rad_s: float = math.radians(10.0)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -142,17 +214,90 @@ class EkfParams(CommonParams):
             raise ValueError(f"gyro_var_rad2_s2 must be 3 values >= 0, got {v!r}")
         non_negative("attitude_psd", self.attitude_psd)
         non_negative("bias_psd", self.bias_psd)
+        non_negative("accel_lowpass_tau_s", self.accel_lowpass_tau_s)
         for name in (
-            "accel_var",
-            "accel_norm_sigma_mps2",
+            "accel_rest_var_mps2",
+            "rest_gyro_rms_rad_s",
+            "rest_accel_rms_mps2",
+            "rest_mag_rms",
+            "rest_min_s",
+            "rest_filter_tau_s",
+            "rest_gyro_var_factor",
+            "accel_var_mps2",
+            "accel_adaptive_tau_s",
+            "accel_adaptive_avg_s",
             "heading_var_rad2",
             "mag_norm_gate",
             "mag_dip_gate_rad",
             "mag_ref_tau_s",
+            "mag_update_hz",
             "initial_angle_var_rad2",
             "initial_bias_var",
+            "bias_limit_rad_s",
         ):
             positive(name, getattr(self, name))
+
+
+# For an IMU moved by hand (short, large accelerations, fast turns; BROAD): low-pass
+# the accelerometer in the gyro's frame and trust it more, let the attitude walk more
+# (attitude_psd, the default before the flight tuning) and learn the gyro bias in
+# motion too. The low-pass time constant and R were chosen by the Q/R search of 6.4 on
+# BROAD trial 10 (slow translation); bench/estimators.py reports the preset on all six
+# trials as "ekf_handheld".
+HANDHELD = {
+    "accel_lowpass_tau_s": 2.0,
+    "accel_var_mps2": 1.0,
+    "accel_adaptive": False,
+    "bias_from_accel_in_motion": True,
+    "attitude_psd": 1e-6,
+}
+
+
+class RestDetector:
+    """Rest: the gyro, accelerometer and magnetometer stay close to their low-pass
+    values (RMS deviation, first-order filters) and the low-passed |a| close to g, for
+    rest_min_s.
+    A constant rotation is not rest as long as the magnetometer sees it turn (any axis
+    but the field's); without a magnetometer a slow constant turn about the vertical
+    cannot be told from rest by these tests."""
+
+    def __init__(self, p: EkfParams) -> None:
+        self.p = p
+        self.lp: list[float] | None = None  # gyro (3), accel (3), mag direction (3)
+        self.dev = [0.0, 0.0, 0.0]  # mean squared deviations: gyro, accel, mag
+        self.rest_s = 0.0
+
+    def update(self, gyro, accel, accel_norm, mag, dt) -> bool:
+        p = self.p
+        if mag is not None:
+            n = math.sqrt(mag[0] * mag[0] + mag[1] * mag[1] + mag[2] * mag[2])
+            m = (mag[0] / n, mag[1] / n, mag[2] / n)
+        else:
+            m = (0.0, 0.0, 0.0)
+        x = [*gyro, *accel, *m]
+        if self.lp is None:
+            self.lp = x
+            return False
+        alpha = min(1.0, dt / p.rest_filter_tau_s)
+        lp = self.lp
+        sq = [0.0, 0.0, 0.0]
+        for i in range(9):
+            d = x[i] - lp[i]
+            sq[i // 3] += d * d
+            lp[i] += alpha * d
+        dev = self.dev
+        for j in range(3):
+            dev[j] += alpha * (sq[j] - dev[j])
+        lp_norm = math.sqrt(lp[3] * lp[3] + lp[4] * lp[4] + lp[5] * lp[5])
+        still = (
+            accel_norm > 0.0
+            and abs(lp_norm - p.g_mps2) < 0.5
+            and dev[0] < p.rest_gyro_rms_rad_s**2
+            and dev[1] < p.rest_accel_rms_mps2**2
+            and dev[2] < p.rest_mag_rms**2
+        )
+        self.rest_s = self.rest_s + dt if still else 0.0
+        return self.rest_s >= p.rest_min_s
 
 
 class ExtendedKalmanFilter(AttitudeEstimator):
@@ -167,6 +312,13 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         self._p = np.diag([p.initial_angle_var_rad2] * 3 + [p.initial_bias_var] * 3)
         self._mag_ref: list[float] | None = None  # running mean of |m| and dip
         self._qd_dt = -1.0
+        self._mag_wait_s = 0.0
+        self._lp_dt = -1.0
+        self._rest = RestDetector(p)
+        self._nu_lp = [0.0, 0.0, 0.0]
+        self._nu_ms: float | None = None
+        self._lp_state: list[list[float]] | None = None
+        self._lp_q = (1.0, 0.0, 0.0, 0.0)
 
     def _start(self, accel, accel_norm, mag) -> None:
         p = self.params
@@ -181,6 +333,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
 
     def _update(self, gyro, accel, accel_norm, mag, dt, motor_input) -> AttitudeEstimate:
         p = self.params
+        rest = self._rest.update(gyro, accel, accel_norm, mag, dt)
         if self._q is None:  # the first sample sets the state: no prediction
             self._start(accel, accel_norm, mag)
             q, b, cov = self._q, self._b, self._p
@@ -191,37 +344,91 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             rot_u = quat_exp(*u)
             a = process_jacobian(rot_u, u, dt)
             q = quat_multiply(q, rot_u)
+            if self._lp_state is not None:
+                self._lp_q = quat_normalize(quat_multiply(self._lp_q, rot_u))
             cov = a @ self._p @ a.T + self._process_noise(dt)
         if accel_norm > 0.0:
-            # accelerometer direction, C by complex step (5.21)
-            h = complex_step_jacobian(
-                lambda e: gravity_direction(e, q), (0.0,) * 6, columns=(0, 1, 2)
-            )
+            # accelerometer (5.21): z = a (specific force, m/s^2), h = -g Rot e3; C by
+            # complex step. The measurement is not normalised: the vehicle's own
+            # acceleration then enters linearly and averages out over the filter's time
+            # constant (it integrates to a bounded velocity), where a normalised
+            # direction would turn a hard shake into a large, one-sided tilt error.
+            g0 = p.g_mps2
+            # H = [h3, 0]: the accelerometer does not depend on the bias states
+            h3 = complex_step_jacobian(lambda e: gravity_direction(e, q), ZERO3) * g0
             pred = gravity_direction((0.0, 0.0, 0.0), q)
-            inv_n = 1.0 / accel_norm
-            mismatch = (accel_norm - p.g_mps2) / p.accel_norm_sigma_mps2
-            r = p.accel_var * (1.0 + mismatch * mismatch)
+            if p.accel_lowpass_tau_s > 0.0:
+                # while the attitude is still uncertain (start, recovery) the low-pass
+                # would hold gravity in a wrong frame: use the raw sample, and start the
+                # filter afresh once the attitude is known to a few degrees
+                if self._tilt_var(cov, q) < SETTLED_VAR_RAD2:
+                    accel = self._lowpass_accel(accel, q, dt)
+                else:
+                    self._lp_state = None
             nu = np.array(
-                [accel[0] * inv_n - pred[0], accel[1] * inv_n - pred[1], accel[2] * inv_n - pred[2]]
+                [accel[0] - g0 * pred[0], accel[1] - g0 * pred[1], accel[2] - g0 * pred[2]]
             )
-            ph = cov @ h.T
-            s = h @ ph
-            s[0, 0] += r
-            s[1, 1] += r
-            s[2, 2] += r
-            k = ph @ np.linalg.inv(s)  # (5.10)
+            r = p.accel_rest_var_mps2 if rest else self._adaptive_r(nu, dt)
+            ph = cov[:, :3] @ h3.T  # P H^T
+            s_mat = h3 @ ph[:3]
+            s_mat[0, 0] += r
+            s_mat[1, 1] += r
+            s_mat[2, 2] += r
+            k = ph @ inv3_symmetric(s_mat)  # (5.10)
+            if rest or (p.bias_from_accel_in_motion and self._tilt_var(cov, q) < SETTLED_VAR_RAD2):
+                cov = cov - k @ ph.T  # (5.11)
+            else:
+                # in motion the bias is a "consider" state (Schmidt): the vehicle's own
+                # accelerations must not be learnt as gyro bias (nor, before the attitude
+                # has settled, a tilt error), so its gain is zero and P is updated for
+                # that gain (Joseph form); the bias is learnt at rest (zero-rate update)
+                # and, about the vertical, from the magnetometer
+                k[3:] = 0.0
+                i_kh = EYE6.copy()
+                i_kh[:, :3] -= k @ h3
+                cov = i_kh @ cov @ i_kh.T + r * (k @ k.T)
             dx = k @ nu
-            cov = cov - k @ ph.T  # (5.11)
             q, b = self._inject(q, b, dx)
-        if mag is not None and self._mag_ok(mag, accel, accel_norm, q, dt):
-            roll, pitch, yaw = euler_from_quat(q)
-            heading = wrap_pi(magnetic_heading(*mag, roll, pitch) + p.declination_rad)
-            h = complex_step_jacobian(lambda e: yaw_of(e, q), (0.0,) * 6, columns=(0, 1, 2))
-            nu_h = wrap_pi(heading - yaw)
-            ph = cov @ h[0]
-            s = float(h[0] @ ph) + p.heading_var_rad2
-            k = ph / s
-            cov = cov - k[:, None] * ph[None, :]
+        if rest:
+            # zero-rate update: at rest the gyro reads its bias, z = w, h = b (H = [0 I])
+            r_g = p.rest_gyro_var_factor
+            for i in range(3):
+                ph = cov[:, 3 + i]
+                k = ph / (ph[3 + i] + r_g * max(p.gyro_var_rad2_s2[i], 1e-12))
+                dx = k * (gyro[i] - b[i])
+                cov = cov - k[:, None] * ph[None, :]
+                q, b = self._inject(q, b, dx)
+        if mag is not None:
+            self._mag_wait_s -= dt
+        if mag is not None and self._mag_wait_s <= 0.0 and self._mag_ok(mag, q):
+            self._mag_wait_s += 1.0 / p.mag_update_hz
+            if self._mag_wait_s < 0.0:
+                self._mag_wait_s = 0.0
+            # magnetic heading: the field's azimuth in NED should be the declination
+            # (0 when yaw is reported against magnetic north)
+            down = down_in_body(q)
+            h3 = complex_step_jacobian(lambda e: field_azimuth(e, q, mag), ZERO3)[0]
+            nu_h = wrap_pi(p.declination_rad - field_azimuth(ZERO3, q, mag)[0].real)
+            ph = cov[:, :3] @ h3
+            k = ph / (float(h3 @ ph[:3]) + p.heading_var_rad2)
+            # S holds the tilt uncertainty through h (a tilt error moves the azimuth),
+            # but the correction may only turn the estimate about the vertical:
+            # - attitude: the gain is projected on the body's down axis d, so the step
+            #   is q (x) Exp(s d) = Exp(s e3) (x) q, a turn about the NED vertical,
+            #   which leaves the gravity direction in the body (the tilt) exactly as
+            #   it was, whatever the field (a hard-iron offset, a magnet nearby);
+            # - bias: no gain. A hard-iron offset gives a heading error that changes
+            #   with the heading; learnt as gyro bias (measured: 5.8 deg/s of yaw bias
+            #   in 15 s of the closed-loop hover of tests/test_control_flight.py with
+            #   the raw magnetometer) it tilts the estimate as soon as the body z axis
+            #   is not vertical. The bias is learnt at rest (zero-rate update).
+            # P is updated for the gain actually used (Joseph form of (5.11)).
+            along = k[0] * down[0] + k[1] * down[1] + k[2] * down[2]
+            k[0], k[1], k[2] = along * down[0], along * down[1], along * down[2]
+            k[3:] = 0.0
+            i_kh = EYE6.copy()
+            i_kh[:, :3] -= k[:, None] * h3[None, :]
+            cov = i_kh @ cov @ i_kh.T + p.heading_var_rad2 * (k[:, None] * k[None, :])
             q, b = self._inject(q, b, k * nu_h)
         cov = 0.5 * (cov + cov.T)
         self._q, self._b, self._p = q, b, cov
@@ -237,6 +444,71 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             cov.copy(),
         )
 
+    @staticmethod
+    def _tilt_var(cov: np.ndarray, q) -> float:
+        """Variance of the tilt error per horizontal axis: the attitude covariance
+        without its part about the vertical (heading, unobservable without a
+        magnetometer, may grow without bound while tilt is well known)."""
+        d = np.array(down_in_body(q))
+        att = cov[:3, :3]
+        return 0.5 * (float(np.trace(att)) - float(d @ att @ d))
+
+    def _adaptive_r(self, nu: np.ndarray, dt: float) -> float:
+        """Adaptive R for the accelerometer in motion. The vehicle's own acceleration is
+        not white: what a slow filter feels is its low-frequency power. The innovation is
+        low-passed (time constant tau_L = accel_adaptive_tau_s) and its mean square
+        averaged over accel_adaptive_avg_s; the white noise with the same power at low
+        frequency has variance R = (2 tau_L / dt) * mean square (white noise of variance
+        sigma^2 gives back sigma^2). R is kept within [accel_rest_var_mps2,
+        accel_var_mps2]; without adaptation it is accel_var_mps2."""
+        p = self.params
+        if not p.accel_adaptive:
+            return p.accel_var_mps2
+        if self._nu_ms is None:  # start cautious, at the largest R
+            self._nu_ms = p.accel_var_mps2 * dt / (2.0 * p.accel_adaptive_tau_s)
+        lp = self._nu_lp
+        a_l = min(1.0, dt / p.accel_adaptive_tau_s)
+        ms = 0.0
+        for i in range(3):
+            lp[i] += a_l * (float(nu[i]) - lp[i])
+            ms += lp[i] * lp[i]
+        a_v = min(1.0, dt / p.accel_adaptive_avg_s)
+        self._nu_ms += a_v * (ms / 3.0 - self._nu_ms)
+        r = 2.0 * p.accel_adaptive_tau_s / dt * self._nu_ms
+        return min(p.accel_var_mps2, max(p.accel_rest_var_mps2, r))
+
+    def _lowpass_accel(self, accel, q, dt):
+        """The accelerometer low-passed in a frame that follows the gyro alone (as VQF
+        does): the sample is turned by q_gyro (integrated from the bias-corrected gyro,
+        started at the estimate q), filtered there by a second-order Butterworth filter
+        with time constant accel_lowpass_tau_s (cut-off sqrt(2) / (2 pi tau)), and
+        turned back into the body. Gravity hardly moves in that frame (only as fast as
+        the gyro drifts), so the filter removes the vehicle's own zero-mean
+        accelerations without lagging the rotation; and since the frame does not take
+        the filter's corrections, the low-pass is not inside the correction loop."""
+        p = self.params
+        if dt != self._lp_dt:
+            fc = math.sqrt(2.0) / (2.0 * math.pi * p.accel_lowpass_tau_s)
+            fs = 1.0 / dt
+            b, a = butter(2, min(fc, 0.45 * fs), fs=fs)
+            self._lp_coef = (b.tolist(), a.tolist())
+            self._lp_dt = dt
+        (b0, b1, b2), (_, a1, a2) = self._lp_coef
+        if self._lp_state is None:
+            self._lp_q = q
+        r = quat_to_rotmat(self._lp_q)
+        a_i = (r @ np.array(accel)).tolist()
+        st = self._lp_state
+        if st is None:  # start at steady state
+            st = self._lp_state = [[x * (1.0 - b0), x * (b2 - a2)] for x in a_i]
+        out = []
+        for i, x in enumerate(a_i):
+            z1, z2 = st[i]
+            y = b0 * x + z1
+            st[i] = [b1 * x - a1 * y + z2, b2 * x - a2 * y]
+            out.append(y)
+        return (r.T @ np.array(out)).tolist()
+
     def _process_noise(self, dt: float) -> np.ndarray:
         """Q of one step: gyro noise through the integration, attitude and bias walks."""
         if dt != self._qd_dt:
@@ -247,13 +519,18 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             self._qd_dt = dt
         return self._qd
 
-    @staticmethod
-    def _inject(q, b, dx):
-        """Fold the estimated error into the nominal state (the error resets to 0)."""
+    def _inject(self, q, b, dx):
+        """Fold the estimated error into the nominal state (the error resets to 0). The
+        bias is kept within +-bias_limit_rad_s (a gyro's specified bias range, as VQF
+        clips its bias), which stops a bad start from being explained by bias."""
         q = quat_normalize(quat_multiply(q, quat_exp(float(dx[0]), float(dx[1]), float(dx[2]))))
-        return q, (b[0] + float(dx[3]), b[1] + float(dx[4]), b[2] + float(dx[5]))
+        lim = self.params.bias_limit_rad_s
+        bx, by, bz = b[0] + float(dx[3]), b[1] + float(dx[4]), b[2] + float(dx[5])
+        if abs(bx) > lim or abs(by) > lim or abs(bz) > lim:
+            bx, by, bz = (max(-lim, min(lim, v)) for v in (bx, by, bz))
+        return q, (bx, by, bz)
 
-    def _mag_ok(self, mag, accel, accel_norm, q, dt) -> bool:
+    def _mag_ok(self, mag, q) -> bool:
         """Reject magnetometer samples whose strength or dip angle strays from their
         running means (a magnet or a motor nearby)."""
         p = self.params
@@ -267,7 +544,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         if ref is None:
             self._mag_ref = [norm, dip]
             return True
-        alpha = min(1.0, dt / p.mag_ref_tau_s)
+        alpha = min(1.0, 1.0 / (p.mag_update_hz * p.mag_ref_tau_s))
         ok = abs(norm / ref[0] - 1.0) <= p.mag_norm_gate and abs(dip - ref[1]) <= p.mag_dip_gate_rad
         ref[0] += alpha * (norm - ref[0])
         ref[1] += alpha * (dip - ref[1])
