@@ -73,6 +73,7 @@ class VehicleOutcome:
     sim_behind_real_time_s: float | None = None  # --speed: the most the simulator fell behind
     mission_path: Path | None = None  # the mission it flew (a fleet's: moved east)
     east_offset_m: float = 0.0  # of its home and mission from the first vehicle's
+    seed: int = 0  # its simulator's
     harness: dict = field(default_factory=dict)  # what the relay and the injector counted
 
 
@@ -101,6 +102,7 @@ class VehicleFlight:
             vehicle_id=procs.vehicle_id,
             mission_path=procs.mission_path or config.mission_path,
             east_offset_m=procs.east_offset_m,
+            seed=procs.seed,
         )
         if compass := stack.compass_params.get(procs.vehicle_id):
             self.outcome.compass_offset_gauss = tuple(compass[f"COMPASS_OFS_{a}"] for a in "XYZ")

@@ -96,6 +96,7 @@ class VehicleProcs:
     vehicle_id: str
     sysid: int
     sim: Child
+    seed: int = 0  # its simulator's (the config's + its index)
     east_offset_m: float = 0.0  # of its home and mission, from the first vehicle's
     mission_path: Path | None = None  # its own mission (the config's, moved east)
     companion: Child | None = None
@@ -192,8 +193,8 @@ class Stack:
             python_command("sim.cli", *self._sim_args(vehicle_id, cfg.seed + index, east_m)),
             log_path=cfg.out_dir / f"sim{suffix}.log",
         )
-        procs = VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim, east_offset_m=east_m,
-                             mission_path=mission_path)  # fmt: skip
+        procs = VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim, seed=cfg.seed + index,
+                             east_offset_m=east_m, mission_path=mission_path)  # fmt: skip
         self.vehicles.append(procs)
 
     def _calibrate_compasses(self) -> None:

@@ -234,7 +234,7 @@ def vehicle_summary(
         "gps_profile": stack.gps_profile,
         "imu_hz": stack.imu_hz,
         "clock": "lockstep" if stack.speed is None else f"x{stack.speed:g}",
-        "seed": stack.seed,
+        "seed": outcome.seed,  # its simulator's: --seed + (vehicle id - 1)
         "wind": stack.wind,
         "faults": list(stack.faults.specs),
         "signing_key": _fingerprint(stack.key_path),

@@ -50,6 +50,7 @@ def test_two_vehicles_fly_missions_offset_east_stay_apart_and_both_complete(spaw
     widest_m = max(e for _, e in SHORT_POINTS_NE_M) - min(0.0, *(e for _, e in SHORT_POINTS_NE_M))
     spacing_m = widest_m + FLEET_CLEARANCE_M
     assert [v["home_east_offset_m"] for v in vehicles] == [0.0, spacing_m]
+    assert [v["seed"] for v in vehicles] == [0, 1]  # each simulator's own
     assert f"2 vehicles, homes and missions {spacing_m:g} m apart" in proc.output
     assert [Path(v["mission"]).name for v in vehicles] == [
         "mission_1.waypoints",
