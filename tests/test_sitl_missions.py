@@ -75,17 +75,7 @@ def test_a_speed_the_machine_cannot_hold_still_flies_the_mission_and_says_so(spa
     assert "behind real time x30" in proc.output  # said during the flight, not only after
 
 
-# A known defect, recorded rather than hidden: the EKF in the tree misses the seed-GPS
-# waypoints by 17-19 m (tilt error 3 deg in flight); the flight-robust EKF that fixes it
-# (53e7799) does not yet pass the closed-loop hover test. strict: fails once it flies.
-EKF_DEFECT = pytest.mark.xfail(
-    strict=True, reason="EKF misses seed-GPS waypoints by 17-19 m (known, see closing note)"
-)
-
-
-@pytest.mark.parametrize(
-    "estimator", [pytest.param(e, marks=EKF_DEFECT) if e == "ekf" else e for e in ESTIMATORS]
-)
+@pytest.mark.parametrize("estimator", ESTIMATORS)
 def test_each_estimator_flies_the_short_mission_to_the_ground_with_both_gps_profiles(
     spawn, tmp_path, estimator
 ):
