@@ -45,6 +45,7 @@ if str(REPO) not in sys.path:
 
 from companion.attitude import ESTIMATORS, make_estimator  # noqa: E402
 from companion.attitude.calibration import gyro_bias_from_rest, mag_hard_iron  # noqa: E402
+from companion.attitude.ekf import HANDHELD  # noqa: E402
 from companion.attitude.rotations import expm_s, expm_s_series  # noqa: E402
 from companion.attitude.tuning import lag_samples  # noqa: E402
 
@@ -240,7 +241,7 @@ def broad_dataset(trial: str, move_s: float | None = None) -> Dataset:
 
 
 # -- estimators -------------------------------------------------------------------------
-VARIANTS: dict = {}  # presets reported as extra rows (the handheld EKF preset was withdrawn)
+VARIANTS = {"ekf_handheld": ("ekf", HANDHELD)}  # our presets, reported as extra rows
 OURS = (*ESTIMATORS, *VARIANTS)
 
 
