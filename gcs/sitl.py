@@ -95,7 +95,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         dest="mag_calibration",
         action="store_false",
         help="skip the compass calibration before flight (quad-sim --mag-calibration, "
-        "quad-companion --calibrate-mag; about 2 s of start-up, mostly hidden): the "
+        "quad-companion --calibrate-mag; 0.5-1.5 s more start-up): the "
         "simulator's hard-iron offset then shows in the heading",
     )
     p.add_argument(

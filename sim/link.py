@@ -307,8 +307,8 @@ class SimLink:
         while not self._done(duration_s):
             target = start_sim + cfg.speed * (time.monotonic() - start_wall)
             behind_s = (target - veh.time_s) / cfg.speed
+            self.behind_max_s = max(self.behind_max_s, behind_s)
             if behind_s > cfg.behind_note_s:
-                self.behind_max_s = max(self.behind_max_s, behind_s)
                 if time.monotonic() - noted_wall > 5.0:
                     noted_wall = time.monotonic()
                     self._log(f"sim: t={veh.time_s:.2f}s {behind_s:.2f} s (wall) behind real time "
