@@ -96,6 +96,7 @@ class SimLink:
         self.answers = 0  # valid actuator messages received
         self.behind_max_s = 0.0  # real time: the most simulated time fell behind (wall s)
         self._running = True
+        self._unpublished = False  # a step not yet handed to on_step
         self._truth_every = max(1, round(vehicle.config.imu_hz / config.truth_hz))
         self._hb_every = max(1, round(vehicle.config.imu_hz))
 
@@ -236,10 +237,17 @@ class SimLink:
     def stop(self) -> None:
         self._running = False
 
-    def _advance(self) -> None:
+    def _advance(self, *, publish: bool = True) -> None:
         self.vehicle.step(self.pulse_ms)
-        if self._on_step is not None:
+        self._unpublished = True
+        if publish:
+            self._publish_step()
+
+    def _publish_step(self) -> None:
+        """Hand the newest step to `on_step` (telemetry), once."""
+        if self._unpublished and self._on_step is not None:
             self._on_step(self.vehicle)
+        self._unpublished = False
 
     def run(self, duration_s: float | None = None) -> None:
         """Serve until stop(), or until simulated time reaches `duration_s`."""
@@ -266,6 +274,9 @@ class SimLink:
                 continue
             data = self.encode_step(sample)
             self.send(data)
+            # The step's telemetry goes out while the flight stack works on its answer,
+            # not on the lockstep's critical path (same messages, same order).
+            self._publish_step()
             if silent:
                 # Free-running in real time: wait one IMU period for any answer.
                 answers = self.answers
@@ -293,7 +304,8 @@ class SimLink:
                     f"{cfg.silence_s:.1f}s: holding the last command, running in real time"
                 )
                 silent = True
-            self._advance()
+            self._advance(publish=False)
+        self._publish_step()
 
     def _run_realtime(self, duration_s: float | None) -> None:
         cfg = self.config

@@ -168,3 +168,34 @@ def test_garbage_from_another_address_does_not_steal_the_sensor_stream(spawn):
     with contextlib.suppress(BlockingIOError):
         assert intruder.recv(65535) == b"", "the intruder received sensor data"
     intruder.close()
+
+
+def test_lockstep_hands_every_step_to_telemetry_once_in_order():
+    # The step's telemetry is published after its sensors go out (off the lockstep's
+    # critical path); no step may be lost or repeated, the last one included.
+    import threading
+
+    from sim.link import LinkConfig, SimLink
+    from sim.vehicle import Vehicle, VehicleConfig
+
+    published: list[tuple[int, int]] = []
+    vehicle = Vehicle(VehicleConfig(seed=3))
+    link = SimLink(
+        vehicle,
+        LinkConfig(bind=("127.0.0.1", 0)),
+        on_step=lambda v: published.append((v.step_count, v.last_sample.time_us)),
+        log=lambda _text: None,
+    )
+    runner = threading.Thread(target=link.run, kwargs={"duration_s": 1.0}, daemon=True)
+    runner.start()
+    client = HilClient(("127.0.0.1", link.port))
+    try:
+        client.hello()
+        client.lockstep(250, [HOVER] * 4)
+        runner.join(5.0)
+        assert not runner.is_alive()
+    finally:
+        link.stop()
+        client.close()
+        link.close()
+    assert published == [(k, k * 4000) for k in range(1, 251)]
