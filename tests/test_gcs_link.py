@@ -427,6 +427,66 @@ def test_cli_fly_exits_1_when_the_vehicle_refuses_to_arm(vehicle_factory, tmp_pa
     assert "MAV_RESULT_TEMPORARILY_REJECTED" in result.stderr and "Traceback" not in result.stderr
 
 
+def _fly_through_mode_changes(vehicle, tmp_path, *modes: int) -> tuple[int, list[str], str]:
+    """`quad-gcs fly` while the vehicle, once in its mission, goes through `modes` (the
+    next each time fly has said what it saw): exit code, stdout lines, stderr."""
+    proc = subprocess.Popen(
+        [str(QUAD_GCS), "--connect", f"udpout:127.0.0.1:{vehicle.port}", "--timeout", "5",
+         "fly", str(_small_mission(tmp_path))],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    lines = []
+    try:
+        pending = list(modes)
+        for line in proc.stdout:
+            lines.append(line.rstrip("\n"))
+            said = line.startswith(("mission started", "the vehicle left", "the vehicle went"))
+            if pending and said:
+                vehicle.custom_mode = pending.pop(0)
+        stderr = proc.stderr.read()
+        return proc.wait(30), lines, stderr
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_cli_fly_follows_a_failsafe_hold_and_the_resumed_mission_to_the_ground(
+    vehicle_factory, tmp_path
+):
+    from gcs_fake_vehicle import AUTO, LOITER
+
+    vehicle = vehicle_factory(home=HOME, speed_m_s=10.0, climb_m_s=30.0)
+    code, lines, stderr = _fly_through_mode_changes(vehicle, tmp_path, LOITER, AUTO)
+    assert code == 0, "\n".join(lines) + stderr
+    left = lines.index(next(x for x in lines if x.startswith("the vehicle left AUTO for LOITER")))
+    resumed = lines.index(next(x for x in lines if x.startswith("mission resumed in AUTO")))
+    assert left < resumed
+    assert lines[-1].startswith("mission complete, landed and disarmed")
+
+
+def test_cli_fly_reports_a_failsafe_landing_and_exits_1(vehicle_factory, tmp_path):
+    from gcs_fake_vehicle import LAND, LOITER
+
+    vehicle = vehicle_factory(home=HOME, speed_m_s=10.0, climb_m_s=5.0)  # lands in 2-3 s
+    code, lines, stderr = _fly_through_mode_changes(vehicle, tmp_path, LOITER, LAND)
+    assert code == 1, "\n".join(lines) + stderr
+    assert any(x.startswith("the vehicle went from LOITER to LAND") for x in lines), "\n".join(
+        lines
+    )
+    assert "the vehicle landed in LAND and disarmed at item" in stderr, stderr
+    assert not vehicle.armed
+
+
+def test_cli_fly_stops_when_another_station_takes_the_vehicle_to_guided(vehicle_factory, tmp_path):
+    from gcs_fake_vehicle import GUIDED
+
+    vehicle = vehicle_factory(home=HOME, speed_m_s=10.0, climb_m_s=30.0)
+    code, lines, stderr = _fly_through_mode_changes(vehicle, tmp_path, GUIDED)
+    assert code == 1, "\n".join(lines) + stderr
+    assert "the vehicle left AUTO for GUIDED at item" in stderr, stderr
+    assert vehicle.armed  # fly leaves the vehicle to whoever took it
+
+
 def test_cli_refuses_bad_missions_before_sending_anything(vehicle_factory, tmp_path):
     vehicle = vehicle_factory(home=HOME)
     bad = tmp_path / "bad.waypoints"
