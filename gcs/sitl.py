@@ -399,7 +399,13 @@ def _up(args: argparse.Namespace) -> int:
               f"{key}status)", flush=True)  # fmt: skip
         print(f"quad-sitl: processes {stack.processes()}", flush=True)
         print("quad-sitl: Ctrl-C stops everything", flush=True)
+        sim_lines_seen = 0
         while not stopping:
+            new_lines = procs.sim.lines[sim_lines_seen:]
+            sim_lines_seen += len(new_lines)
+            for line in new_lines:
+                if "behind real time" in line:  # --speed X the machine does not hold
+                    print(f"quad-sitl: {line}", file=sys.stderr, flush=True)
             for child in (procs.sim, procs.companion, stack.recorder):
                 if child is not None and not child.running():
                     print(f"quad-sitl: {child.name} exited ({child.returncode}); stopping",

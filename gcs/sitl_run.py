@@ -176,11 +176,11 @@ class VehicleFlight:
         if self.done:
             return
         procs = self.procs
-        lines = procs.sim.lines
-        for line in lines[self._sim_lines_seen : len(lines)]:
+        new_lines = procs.sim.lines[self._sim_lines_seen :]
+        self._sim_lines_seen += len(new_lines)
+        for line in new_lines:
             if "behind real time" in line:  # --speed X the machine does not hold
                 self._echo(line)
-        self._sim_lines_seen = len(lines)
         kill_s = self.stack.config.faults.companion_kill_s
         if kill_s is not None and self.outcome.companion_killed_at_s is None:
             if self.sim_time_s >= kill_s:
