@@ -25,6 +25,8 @@ Transverse Mercator / UTM lives in ``companion/utm.py``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 # WGS-84 ellipsoid. The report (3.22) gives a and b = 6 356 752.3142 m; WGS-84 defines a
@@ -41,8 +43,14 @@ _MIN_ECEF_RADIUS_M = 1.0e6
 
 
 # --------------------------------------------------------------------------- input checks
-def _finite(name: str, value) -> np.ndarray:
-    """Return ``value`` as a float array; ValueError if any element is NaN or infinite."""
+def _finite(name: str, value) -> np.ndarray | float:
+    """Return ``value`` as a float array (a plain float for a plain number, which keeps
+    the scalar calls of the flight loop off numpy's 0-d array path, ~10x faster);
+    ValueError if any element is NaN or infinite."""
+    if type(value) is float or type(value) is int:
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value}")
+        return float(value)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -53,9 +61,13 @@ def _finite(name: str, value) -> np.ndarray:
     return array
 
 
-def _latitude(name: str, value) -> np.ndarray:
+def _latitude(name: str, value) -> np.ndarray | float:
     """Finite latitude in degrees within [-90, 90]."""
     array = _finite(name, value)
+    if type(array) is float:
+        if abs(array) > 90.0:
+            raise ValueError(f"{name} must be within [-90, 90] degrees, got {array}")
+        return array
     if np.any(np.abs(array) > 90.0):
         bad = array[np.abs(array) > 90.0].flat[0]
         raise ValueError(f"{name} must be within [-90, 90] degrees, got {bad}")
@@ -203,7 +215,8 @@ def speed_course2ned(speed_mps, course_deg, down_mps=0.0) -> tuple:
     """
     speed = _finite("speed_mps", speed_mps)
     if np.any(speed < 0.0):
-        raise ValueError(f"speed_mps must be >= 0, got {speed[speed < 0.0].flat[0]}")
+        bad = np.asarray(speed)[np.asarray(speed) < 0.0].flat[0]
+        raise ValueError(f"speed_mps must be >= 0, got {bad}")
     course = np.radians(_finite("course_deg", course_deg))
     down = _finite("down_mps", down_mps)
     north = speed * np.cos(course)  # (3.26) fixed

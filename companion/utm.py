@@ -231,6 +231,7 @@ def geodetic2utm(lat_deg, lon_deg, zone=None) -> UtmPoint:
     """
     lat = _latitude("lat_deg", lat_deg)
     if np.any((lat < UTM_MIN_LAT_DEG) | (lat > UTM_MAX_LAT_DEG)):
+        lat = np.asarray(lat)
         bad = lat[(lat < UTM_MIN_LAT_DEG) | (lat > UTM_MAX_LAT_DEG)].flat[0]
         raise ValueError(f"UTM covers latitudes -80..84 degrees, got {bad}")
     zone_array = np.asarray(utm_zone(lat, lon_deg)) if zone is None else _check_zone(zone)
