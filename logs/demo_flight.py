@@ -19,7 +19,8 @@ are truth + ``gps_offset_ne_m``; the attitude estimate is truth + (``roll_error_
 sin(2 pi ``roll_error_hz`` t), ``pitch_error_deg``, ``yaw_error_deg``), or, with
 ``estimator`` set, the output of that estimator run on the IMU stream after the
 companion's gyro calibration (mean over the first 2 s at rest) with the companion's
-flight settings for it (companion.pipeline.FLIGHT_ESTIMATOR_PARAMS), as the companion does.
+flight settings for it (companion.pipeline.FLIGHT_ESTIMATOR_PARAMS), as the companion does,
+or with ``estimator_params``; the meta record names the settings, as the companion's does.
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ class DemoFlight:
     pitch_error_deg: float = 0.5
     yaw_error_deg: float = 2.0
     estimator: str | None = None  # None: the known attitude errors above
+    estimator_params: tuple[tuple[str, float], ...] | None = None  # None: flight settings
     gyro_bias_rad_s: tuple[float, float, float] = (0.02, -0.01, 0.015)
     gyro_noise_rad_s: float = 0.003
     accel_noise_mps2: float = 0.05
@@ -209,14 +211,22 @@ def imu_samples(f: DemoFlight, t_s: np.ndarray, rng: np.random.Generator):
     return gyro, accel, mag
 
 
+def _settings(f: DemoFlight) -> dict:
+    """The estimator's parameters: ``estimator_params``, else the companion's flight settings."""
+    from companion.pipeline import FLIGHT_ESTIMATOR_PARAMS
+
+    if f.estimator_params is not None:
+        return dict(f.estimator_params)
+    return dict(FLIGHT_ESTIMATOR_PARAMS.get(f.estimator, {}))
+
+
 def _run_estimator(f: DemoFlight, t_us: np.ndarray, gyro, accel, mag) -> dict[int, tuple]:
     """The companion's way (companion/pipeline.py): the gyro bias is the mean over the
     samples up to the first one 2 s after the first, then the estimator starts afresh
     and gets gyro - bias; returns {time_us: (euler_deg, quat, rates, bias, cov)}."""
     from companion.attitude import make_estimator
-    from companion.pipeline import FLIGHT_ESTIMATOR_PARAMS
 
-    est = make_estimator(f.estimator, **FLIGHT_ESTIMATOR_PARAMS.get(f.estimator, {}))
+    est = make_estimator(f.estimator, **_settings(f))
     total = np.zeros(3)
     count = 0
     bias = None
@@ -421,7 +431,8 @@ def demo_messages(f: DemoFlight) -> list[tuple[str, int, dict]]:
                 "software_version": "0",
                 "estimator": f.estimator or "demo",
                 "seed": f.seed,
-                "parameters": {"imu_hz": f.imu_hz},
+                "parameters": {"imu_hz": f.imu_hz}
+                | ({"estimator_params": _settings(f)} if f.estimator else {}),
             },
         )
     )

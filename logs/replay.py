@@ -7,11 +7,13 @@ the gyro over the first ``calibration_s`` (2 s, 19.2) of IMU samples, the vehicl
 up to and including the first sample that far from the first; the estimator then starts
 afresh on the following samples with ``gyro - bias``, ``dt_s`` from the sample times, the
 magnetometer where it is finite. Out-of-order and non-finite samples are skipped, as the
-pipeline rejects them. The estimator's parameters are those the companion flies with
-(``companion.pipeline.FLIGHT_ESTIMATOR_PARAMS``, which the log does not record), unless
-``report_defaults`` asks for the report's defaults (the Params dataclass's); ``params``
-override either. The static Kalman filter's motor input (the controller's torque
-command) is not logged, so that filter is replayed without it.
+pipeline rejects them. The estimator's parameters are those the log's meta record says
+the estimator flew with (the companion records ``parameters.estimator_params``); for a
+log without them (older logs, another estimator), those the companion flies with today
+(``companion.pipeline.FLIGHT_ESTIMATOR_PARAMS``); ``report_defaults`` asks for the
+report's defaults (the Params dataclass's) instead; ``params`` override any of them.
+The static Kalman filter's motor input (the controller's torque command) is not logged,
+so that filter is replayed without it.
 
 Comparisons are made at the recorded estimate's times (the replayed attitude and the
 truth interpolated there, angles through the wrap), after ``settle_s`` of estimates.
@@ -39,10 +41,36 @@ def flight_params(name: str) -> dict:
     return dict(FLIGHT_ESTIMATOR_PARAMS.get(name, {}))
 
 
-def estimator_params(name: str, params: dict | None, *, report_defaults: bool) -> dict:
-    """The flight settings (or nothing: the report's defaults), then ``params``."""
-    base = {} if report_defaults else flight_params(name)
-    return {**base, **(params or {})}
+def recorded_params(log: FlightLog, name: str) -> dict | None:
+    """The settings estimator ``name`` flew with, from the log's meta record; None if the
+    log does not say (no meta record for that estimator, or one without them)."""
+    if not log.has("meta"):
+        return None
+    meta = log.topic("meta")
+    if "parameters" not in meta or "estimator" not in meta:
+        return None
+    found = None
+    for estimator, parameters in zip(meta["estimator"], meta["parameters"], strict=True):
+        settings = parameters.get("estimator_params") if isinstance(parameters, dict) else None
+        if estimator == name and isinstance(settings, dict):
+            # JSON turned the tuples (per-axis variances) into lists; the filters take tuples
+            found = {k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()}
+    return found
+
+
+def estimator_params(
+    name: str, params: dict | None, *, report_defaults: bool, log: FlightLog | None = None
+) -> tuple[dict, str]:
+    """(parameters, where they came from): the log's, else the flight settings, or the
+    report's defaults; then ``params`` on top."""
+    recorded = None if report_defaults or log is None else recorded_params(log, name)
+    if report_defaults:
+        base, source = {}, "report defaults"
+    elif recorded is not None:
+        base, source = recorded, "log"
+    else:
+        base, source = flight_params(name), "companion flight settings"
+    return {**base, **(params or {})}, source
 
 
 def quat_wxyz_from_euler_rad(euler_rad) -> np.ndarray:
@@ -149,6 +177,7 @@ def run_estimator(
 class ReplayResult:
     estimator: str
     params: dict
+    params_from: str  # "log", "companion flight settings" or "report defaults"
     recorded_estimator: str | None
     imu_samples: int
     gyro_bias_rad_s: tuple[float, float, float]
@@ -166,6 +195,7 @@ class ReplayResult:
         return {
             "estimator": self.estimator,
             "params": self.params,
+            "params_from": self.params_from,
             "recorded_estimator": self.recorded_estimator,
             "imu_samples": self.imu_samples,
             "gyro_bias_rad_s": list(self.gyro_bias_rad_s),
@@ -199,7 +229,9 @@ def replay(
     """Replay ``estimator`` (a companion.attitude name) on ``log`` and compare; see the
     module docstring for its parameters."""
     start = time.perf_counter()
-    params = estimator_params(estimator, params, report_defaults=report_defaults)
+    params, params_from = estimator_params(
+        estimator, params, report_defaults=report_defaults, log=log
+    )
     imu = calibrated_imu(log, calibration_s=calibration_s)
     replayed = run_estimator(estimator, params, imu, progress=progress)
     recorded_name = None
@@ -230,6 +262,7 @@ def replay(
     return ReplayResult(
         estimator=estimator,
         params=dict(params or {}),
+        params_from=params_from,
         recorded_estimator=recorded_name,
         imu_samples=len(imu.time_us),
         gyro_bias_rad_s=imu.gyro_bias_rad_s,
@@ -258,6 +291,8 @@ def format_replay(result: ReplayResult) -> str:
         f"replayed {result.estimator} on {result.imu_samples} IMU samples "
         f"(gyro bias {bias} deg/s), compared at {result.compared_samples} estimate times "
         f"after {result.settle_s:g} s",
+        f"parameters ({result.params_from}): "
+        + (", ".join(f"{k}={v}" for k, v in result.params.items()) or "the report's defaults"),
         f"{'RMSE [deg]':<34}{'roll':>10}{'pitch':>10}{'yaw':>10}",
     ]
     for label, value in rows:

@@ -188,7 +188,7 @@ def _replay(args: argparse.Namespace) -> int:
     _check_estimator(args.estimator, params)
     with Progress("replay") as progress:
         progress.stage("reading")
-        log = read_log(args.file, topics=["sensors/imu", "estimate/attitude", "truth"],
+        log = read_log(args.file, topics=["sensors/imu", "estimate/attitude", "truth", "meta"],
                        partial=args.partial, progress=progress.update)  # fmt: skip
         progress.stage(f"running {args.estimator}")
         result = replay(log, args.estimator, params=params, progress=progress.update,
@@ -206,7 +206,7 @@ def _tune(args: argparse.Namespace) -> int:
         raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
     with Progress("tune") as progress:
         progress.stage("reading")
-        log = read_log(args.file, topics=["sensors/imu", "truth"], partial=args.partial,
+        log = read_log(args.file, topics=["sensors/imu", "truth", "meta"], partial=args.partial,
                        progress=progress.update)  # fmt: skip
         result = tune(log, args.estimator, iterations=args.iterations, progress=progress,
                       report_defaults=args.report_defaults)  # fmt: skip

@@ -11,8 +11,9 @@ log that has a reference (truth), and the RMSE gained.
   parameter with R fixed at its measured value (6.4, 19.3: "it is the ratio Q/R that
   matters"), minimising the tilt RMSE of the filter run over the log.
 
-The starting point is what the companion flies with (its flight settings,
-logs.replay.flight_params), or the report's defaults with ``report_defaults``; the grids
+The starting point is what the estimator flew with (the log's meta record, else the
+companion's flight settings: logs.replay.estimator_params), or the report's defaults with
+``report_defaults``; the grids
 reach beyond the starting value. The gain is measured by running the online estimator
 itself (logs.replay) with the starting and the tuned parameters, against truth, per axis.
 """
@@ -141,7 +142,7 @@ def tune(
     ref_rad[:, 2] = np.unwrap(ref_rad[:, 2])
     dt_s = float(np.median(imu.dt_s))
     skip = min(len(ref_deg) // 2, int(round(settle_s / dt_s)))
-    baseline = estimator_params(estimator, None, report_defaults=report_defaults)
+    baseline, _ = estimator_params(estimator, None, report_defaults=report_defaults, log=log)
     defaults = {**_defaults(estimator), **baseline}
     details: dict = {}
 

@@ -279,6 +279,29 @@ def test_replay_reproduces_the_recorded_estimator_and_its_truth_rmse(replay_log,
     assert json.loads(out)["rmse_deg"]["replayed_vs_recorded"]["roll_deg"] > 0.01
 
 
+def test_replay_takes_the_settings_the_log_says_the_estimator_flew_with(tmp_path, capsys):
+    # Flown with tau 3 s, not the companion's flight setting (20 s): the meta record says
+    # so, and replay reproduces the flight without being told.
+    flown = DemoFlight(estimator="cf1", leg_m=10.0, speed_mps=2.0, cross_track_amp_m=0.5,
+                       accel_noise_mps2=0.3, tail_s=1.0,
+                       estimator_params=(("tau_s", 3.0),))  # fmt: skip
+    path = write_demo_log(tmp_path, flown)
+    code, out, _ = _run(["replay", path, "--estimator", "cf1", "--json"], capsys)
+    assert code == 0
+    r = json.loads(out)
+    assert (r["params_from"], r["params"]) == ("log", {"tau_s": 3.0})
+    for axis in ("roll_deg", "pitch_deg", "yaw_deg"):
+        assert r["rmse_deg"]["replayed_vs_recorded"][axis] < 1e-6
+    code, out, _ = _run(["replay", path, "--estimator", "cf1"], capsys)
+    assert "parameters (log): tau_s=3.0" in out
+    # asked for the report's defaults, it runs those and says so
+    code, out, _ = _run(["replay", path, "--estimator", "cf1", "--report-defaults", "--json"],
+                        capsys)  # fmt: skip
+    r = json.loads(out)
+    assert r["params_from"] == "report defaults"
+    assert r["rmse_deg"]["replayed_vs_recorded"]["roll_deg"] > 0.01
+
+
 def test_tune_finds_a_tau_that_lowers_the_rmse_of_the_online_filter(replay_log, capsys):
     # from the report's tau (0.468 s), far too short for this noisy accelerometer
     code, out, _ = _run(["tune", replay_log, "--estimator", "cf1", "--report-defaults",
