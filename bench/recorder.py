@@ -7,7 +7,12 @@ recorder writes them (and the Foxglove messages it derives) to an MCAP file. Aft
 the file is read back and every bus message is matched by key and time_us, so "lost"
 counts exactly what did not arrive.
 
-    .venv/bin/python bench/recorder.py [--rate 2000] [--seconds 5] [--json FILE]
+    .venv/bin/python bench/recorder.py [--rate 2000] [--seconds 5] [--hold S] [--json FILE]
+
+``--hold S``: the publisher holds messages up to S s and puts them together, as the
+simulator and the companion do (0.02); compare ``publisher_cpu_us_per_msg`` and
+``recorder_cpu_us_per_msg`` with and without it at the flight loops' rates (e.g.
+``--rate 250 --topics sensors/imu``).
 """
 
 import argparse
@@ -47,7 +52,10 @@ def _wait_line(proc: subprocess.Popen, prefix: str, timeout_s: float) -> str:
     raise RuntimeError(f"no {prefix!r} line from {proc.args} within {timeout_s} s")
 
 
-def run(*, rate_hz: float, seconds: float, topics: str, compression: str, block: bool) -> dict:
+def run(
+    *, rate_hz: float, seconds: float, topics: str, compression: str, block: bool,
+    hold_s: float = 0.0,
+) -> dict:  # fmt: skip
     port = _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     rounds = int(rate_hz * seconds)
@@ -67,7 +75,7 @@ def run(*, rate_hz: float, seconds: float, topics: str, compression: str, block:
             publisher = subprocess.Popen(
                 [sys.executable, "-m", "logs.synthetic", "--connect", endpoint]
                 + ["--vehicle", "bench", "--topics", topics]
-                + ["--rate", str(rate_hz), "--count", str(rounds)]
+                + ["--rate", str(rate_hz), "--count", str(rounds), "--hold", str(hold_s)]
                 + (["--block"] if block else []),
                 cwd=ROOT,
                 stdout=subprocess.PIPE,
@@ -114,6 +122,8 @@ def run(*, rate_hz: float, seconds: float, topics: str, compression: str, block:
         "written_msgs_per_s": written / span_s,
         "recorder_cpu_s": cpu_s,
         "recorder_cpu_us_per_msg": 1e6 * cpu_s / written,
+        "publisher_hold_s": hold_s,
+        "publisher_cpu_us_per_msg": 1e6 * published["cpu_s"] / max(1, published["published"]),
         "file_bytes": size_bytes,
         "bytes_per_msg": size_bytes / written,
         "compression": compression,
@@ -133,6 +143,10 @@ def main() -> int:
         action="store_true",
         help="publisher waits instead of dropping when the link is congested",
     )
+    parser.add_argument(
+        "--hold", type=float, default=0.0, metavar="S",
+        help="publisher holds messages up to S s (the flight loops: 0.02)",
+    )  # fmt: skip
     parser.add_argument("--json", type=Path, metavar="FILE")
     args = parser.parse_args()
     result = run(
@@ -141,6 +155,7 @@ def main() -> int:
         topics=args.topics,
         compression=args.compression,
         block=args.block,
+        hold_s=args.hold,
     )
     width = max(len(k) for k in result)
     for key, value in result.items():

@@ -231,6 +231,8 @@ class CompanionService:
                     if self.config.telemetry is not None:
                         self._publish(imu)
             now = time.monotonic()
+            if not ready and self.config.telemetry is not None:
+                getattr(self.config.telemetry, "flush_due", lambda: None)()
             if len(ready) > (link.sock in ready):
                 gcs.poll(now)
             if now >= next_tick:

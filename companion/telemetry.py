@@ -13,6 +13,8 @@ import numpy as np
 
 from logs.bus import TelemetryPublisher, mavlink_frame_payload, open_session
 
+HOLD_S = 0.02  # telemetry is held at most this long (wall clock) before it goes out
+
 SEVERITY = {
     0: "emergency",
     1: "alert",
@@ -31,7 +33,8 @@ class ZenohTelemetry:
     ) -> None:
         # mode "client": through a Zenoh router only (fleets across machines, docs/FLEETS.md)
         self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
-        self.pub = TelemetryPublisher(self.session, vehicle_id)
+        # held up to 20 ms and put together: a lone put costs ~5x a put in a burst
+        self.pub = TelemetryPublisher(self.session, vehicle_id, hold_s=HOLD_S)
         self._last_control = -1
         self._last_mode: tuple | None = None
         self._mode_time_us = 0
@@ -147,6 +150,10 @@ class ZenohTelemetry:
                 )
 
             link.tap = tap
+
+    def flush_due(self) -> None:
+        """Put held telemetry that has waited long enough (the loop calls this when idle)."""
+        self.pub.flush_due()
 
     def close(self) -> None:
         self.pub.close()

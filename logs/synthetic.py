@@ -152,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=100.0, help="rounds per second (0: flat out)")
     parser.add_argument("--count", type=int, default=1000, help="rounds (one message per topic)")
     parser.add_argument("--block", action="store_true", help="congestion control BLOCK, not DROP")
+    parser.add_argument("--hold", type=float, default=0.0, metavar="S",
+                        help="hold messages up to S s and put them together (the flight "
+                        "loops hold 0.02)")  # fmt: skip
     parser.add_argument("--wait-subscriber", type=float, default=10.0, metavar="S")
     args = parser.parse_args(argv)
     topics = tuple(schemas.TOPICS) if args.topics == "all" else tuple(args.topics.split(","))
@@ -159,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
         schemas.schema_for(topic)
     session = bus.open_session(connect=args.connect, listen=args.listen)
     try:
-        publisher = bus.TelemetryPublisher(session, args.vehicle, block=args.block)
+        publisher = bus.TelemetryPublisher(
+            session, args.vehicle, block=args.block, hold_s=args.hold
+        )
         deadline = time.monotonic() + args.wait_subscriber
         while not all(publisher.has_subscribers(t) for t in topics):
             if time.monotonic() > deadline:
@@ -167,9 +172,12 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             time.sleep(0.02)
         start = time.perf_counter()
+        cpu_start_s = time.process_time()
         sent = publish(publisher, topics=topics, rate_hz=args.rate, count=args.count)
+        publisher.flush()
         elapsed_s = time.perf_counter() - start
-        print(json.dumps({"published": sent, "elapsed_s": elapsed_s}), flush=True)
+        cpu_s = time.process_time() - cpu_start_s
+        print(json.dumps({"published": sent, "elapsed_s": elapsed_s, "cpu_s": cpu_s}), flush=True)
         time.sleep(1.0)  # closing drops what is still queued for the network
     finally:
         session.close()

@@ -202,7 +202,12 @@ def main(argv: list[str] | None = None) -> int:
                 seed=args.seed,
                 truth_every=max(1, round(args.imu_hz / args.truth_hz)),
             )
-        link = SimLink(vehicle, link_cfg, on_step=telemetry)
+        link = SimLink(
+            vehicle,
+            link_cfg,
+            on_step=telemetry,
+            on_idle=telemetry.pub.flush if telemetry is not None else None,
+        )
     except (ValueError, OSError, ZError) as exc:  # ZError: say, a client with no router up
         print(f"quad-sim: error: {exc}", file=sys.stderr)
         return 2

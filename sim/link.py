@@ -69,6 +69,7 @@ class SimLink:
         *,
         log: Callable[[str], None] | None = None,
         on_step: Callable[[Vehicle], None] | None = None,
+        on_idle: Callable[[], None] | None = None,
     ) -> None:
         if not (config.speed > 0 and math.isfinite(config.speed)):
             raise ValueError(f"speed must be a positive number, got {config.speed}")
@@ -76,6 +77,7 @@ class SimLink:
         self.config = config
         self._log = log or (lambda text: print(text, file=sys.stderr, flush=True))
         self._on_step = on_step
+        self._on_idle = on_idle  # called when a lockstep answer is late (telemetry flush)
         self.mav = mavlink.MAVLink(
             None, srcSystem=config.system_id, srcComponent=config.component_id
         )
@@ -292,6 +294,8 @@ class SimLink:
             while self._last_answer_time_us < sample.time_us and self._running:
                 if self.poll(cfg.resend_s):
                     continue
+                if self._on_idle is not None:
+                    self._on_idle()
                 waited += cfg.resend_s
                 if waited >= cfg.silence_s:
                     break

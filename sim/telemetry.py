@@ -11,6 +11,8 @@ import math
 from logs.bus import TelemetryPublisher, open_session
 from sim.vehicle import Vehicle
 
+HOLD_S = 0.02  # telemetry is held at most this long (wall clock) before it goes out
+
 
 class SimTelemetry:
     def __init__(
@@ -24,7 +26,8 @@ class SimTelemetry:
         mode: str = "peer",
     ) -> None:
         self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
-        self.pub = TelemetryPublisher(self.session, vehicle_id)
+        # held up to 20 ms and put together: a lone put costs ~5x a put in a burst
+        self.pub = TelemetryPublisher(self.session, vehicle_id, hold_s=HOLD_S)
         self.truth_every = truth_every
         self.seed = seed
         self._events_seen = 0

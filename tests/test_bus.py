@@ -6,6 +6,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import jsonschema
@@ -162,6 +163,29 @@ def test_publisher_declares_each_topic_once_and_reuses_it():
         publisher.publish("mode", {"mode": "LAND", "armed": True, "landed": False}, time_us=i)
     assert session.declared == ["quad/v1/actuators", "quad/v1/mode"]
     assert len(session.puts) == 6
+
+
+def test_held_messages_go_out_in_order_when_due_when_full_and_on_close():
+    session = _CountingSession()
+    publisher = bus.TelemetryPublisher(session, "v1", hold_s=0.05)
+    publisher.publish("actuators", {"pulse_ms": [1.7] * 4}, time_us=1)
+    publisher.publish("mode", {"mode": "LAND", "armed": True, "landed": False}, time_us=2)
+    publisher.flush_due()
+    assert session.puts == []  # held: the oldest is younger than 50 ms
+    time.sleep(0.06)
+    publisher.flush_due()
+    assert [json.loads(d)["time_us"] for d in session.puts] == [1, 2]
+    for i in range(bus.TelemetryPublisher.HOLD_MAX):  # a full hold goes out at once
+        publisher.publish("actuators", {"pulse_ms": [1.7] * 4}, time_us=10 + i)
+    assert len(session.puts) == 2 + bus.TelemetryPublisher.HOLD_MAX
+    publisher.publish("actuators", {"pulse_ms": [1.7] * 4}, time_us=999)
+    publisher.close()  # nothing held is lost at the end
+    assert [json.loads(d)["time_us"] for d in session.puts[2:]] == [
+        *range(10, 10 + bus.TelemetryPublisher.HOLD_MAX),
+        999,
+    ]
+    with pytest.raises(ValueError, match="hold_s"):
+        bus.TelemetryPublisher(session, "v1", hold_s=-1.0)
 
 
 def test_encoding_puts_schema_and_time_first_and_turns_nan_and_numpy_into_json():
