@@ -88,6 +88,7 @@ DEFAULT_RATES_HZ = {
 }
 MAX_RATE_HZ = 50.0
 QUIET_REPEAT_S = 10.0  # a DEBUG refusal text is not repeated sooner than this
+RETRANSMIT_WINDOW_S = 10.0  # a repeated command this soon after the first is a resend
 HOME_UNKNOWN = "home position not known yet"
 
 STAT_NAMES = (
@@ -102,6 +103,7 @@ STAT_NAMES = (
     "handler_errors",
     "commands",
     "commands_refused",
+    "commands_retransmitted",
     "tx_messages",
     "tx_errors",
     "tx_dropped",
@@ -175,6 +177,8 @@ class GcsServer:
         self._last_current: tuple[int, int, int] | None = None
         self._last_home: tuple[float, float, float] | None = None
         self._quiet_said: dict[str, float] = {}
+        # per sender: (command, params, frame), result, follow-up, wall time
+        self._last_command: dict[tuple[int, int], tuple] = {}
         self._statustext_id = 0
         self._now_s = 0.0
         self.mission = MissionProtocol(
@@ -346,12 +350,35 @@ class GcsServer:
                 msg.param7,
             )
             frame = 0
+        # A retransmission (COMMAND_LONG with confirmation > 0, the same command and
+        # parameters from the same sender, soon after) means our ACK was lost: answer it
+        # again instead of running the command twice. A take-off acted on twice would be
+        # refused the second time ("already flying"), and the sender would believe it.
+        sender = (client.system, client.component)
+        key = (msg.command, tuple(None if v != v else v for v in params), frame)  # NaN == NaN
+        last = self._last_command.get(sender)
+        confirmation = getattr(msg, "confirmation", 0)
+        if (
+            confirmation > 0
+            and last is not None
+            and last[0] == key
+            and self._now_s - last[3] <= RETRANSMIT_WINDOW_S
+        ):  # fmt: skip
+            self.stats["commands_retransmitted"] += 1
+            result, follow_up = last[1], last[2]
+            self._reply(client, M.MAVLink_command_ack_message(
+                msg.command, result.result, 0, 0, client.system, client.component))  # fmt: skip
+            if result.accepted:
+                for answer in follow_up:
+                    self._reply(client, answer)
+            return
         handler = self._server_commands.get(msg.command)
         follow_up: list = []
         if handler is not None:
             result, follow_up = handler(params)
         else:
             result = self.autopilot.command(msg.command, params, frame=frame)
+        self._last_command[sender] = (key, result, follow_up, self._now_s)
         self._ack(client, msg.command, result, _command_name(msg.command))
         if result.accepted:
             for answer in follow_up:

@@ -189,6 +189,23 @@ def test_command_long_goes_to_the_autopilot_and_is_acked_to_the_sender(rig):
     assert ap.called("command") == [("command", 400, (1.0, 0, 0, 0, 0, 0, 0), 0)]
 
 
+def test_a_resent_command_gets_the_first_answer_again_and_is_not_run_twice(rig):
+    # The ACK of a take-off lost on a lossy link: the ground station sends it again with
+    # confirmation 1. Run again, the vehicle (now climbing) would refuse it.
+    ap, server, gs, clock = rig
+    hello(gs)
+    assert gs.command_long(22, 0, 0, 0, math.nan, 0, 0, 10.0).result == 0
+    ap.results[22] = CommandResult(2, "take-off refused: already flying")
+    ack = gs.command_long(22, 0, 0, 0, math.nan, 0, 0, 10.0, confirmation=1)
+    assert ack.result == 0
+    assert len(ap.called("command")) == 1
+    assert server.stats["commands_retransmitted"] == 1
+    # a new command (confirmation 0), or other parameters, is run
+    assert gs.command_long(22, 0, 0, 0, math.nan, 0, 0, 10.0).result == 2
+    assert gs.command_long(22, 0, 0, 0, math.nan, 0, 0, 12.0, confirmation=1).result == 2
+    assert len(ap.called("command")) == 3
+
+
 def test_refused_command_is_acked_with_its_result_and_a_statustext_reason(rig):
     ap, server, gs, clock = rig
     hello(gs)
