@@ -365,32 +365,23 @@ class GcsServer:
             and self._now_s - last[3] <= RETRANSMIT_WINDOW_S
         ):  # fmt: skip
             self.stats["commands_retransmitted"] += 1
-            result, follow_up = last[1], last[2]
-            self._reply(client, M.MAVLink_command_ack_message(
-                msg.command, result.result, 0, 0, client.system, client.component))  # fmt: skip
-            if result.accepted:
-                for answer in follow_up:
-                    self._reply(client, answer)
-            return
-        handler = self._server_commands.get(msg.command)
-        follow_up: list = []
-        if handler is not None:
-            result, follow_up = handler(params)
+            _, result, follow_up, _ = last
+            self._reply(client, _ack_message(msg.command, result, client))  # said once already
         else:
-            result = self.autopilot.command(msg.command, params, frame=frame)
-        self._last_command[sender] = (key, result, follow_up, self._now_s)
-        self._ack(client, msg.command, result, _command_name(msg.command))
+            handler = self._server_commands.get(msg.command)
+            follow_up: list = []
+            if handler is not None:
+                result, follow_up = handler(params)
+            else:
+                result = self.autopilot.command(msg.command, params, frame=frame)
+            self._last_command[sender] = (key, result, follow_up, self._now_s)
+            self._ack(client, msg.command, result, _command_name(msg.command))
         if result.accepted:
             for answer in follow_up:
                 self._reply(client, answer)
 
     def _ack(self, client: Client, command: int, result: CommandResult, name: str) -> None:
-        self._reply(
-            client,
-            M.MAVLink_command_ack_message(
-                command, result.result, 0, 0, client.system, client.component
-            ),
-        )
+        self._reply(client, _ack_message(command, result, client))
         if result.accepted:
             return
         self.stats["commands_refused"] += 1
@@ -511,6 +502,13 @@ def _intervals(rates_hz: dict[int, float]) -> dict[int, float | None]:
             raise ValueError(f"stream rate for message {msg_id} must be >= 0 Hz, got {rate!r}")
         out[msg_id] = 1.0 / min(rate, MAX_RATE_HZ) if rate > 0 else None
     return out
+
+
+def _ack_message(command: int, result: CommandResult, client: Client):
+    """The COMMAND_ACK of ``command`` to ``client``."""
+    return M.MAVLink_command_ack_message(
+        command, result.result, 0, 0, client.system, client.component
+    )
 
 
 def _command_name(command: int) -> str:

@@ -12,12 +12,16 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from companion.autopilot import PARAMS, FlightAutopilot
 from companion.interfaces import VehicleStatus
 from companion.pipeline import Pipeline, PipelineConfig
 from companion.signing import LinkSigning, RejectionReport, SigningKey
 from companion.vehicle_link import VehicleLink
+
+if TYPE_CHECKING:
+    from companion.telemetry import ZenohTelemetry
 
 # MAV_SYS_STATUS_SENSOR bits
 GYRO, ACCEL, MAG, BARO, GPS = 0x1, 0x2, 0x4, 0x8, 0x20
@@ -37,7 +41,7 @@ class ServiceConfig:
     declination_deg: float = 0.0
     mission_file: Path | None = None  # load at start
     autostart_s: float | None = None  # arm and fly the mission at this sensor time
-    telemetry: Callable[[str, dict, int], None] | None = None  # (topic, payload, time_us)
+    telemetry: ZenohTelemetry | None = None  # called (service, imu) after every step
     signing_key: SigningKey | None = None  # sign the ground-station links (docs/SIGNING.md)
     unsigned_urls: tuple[str, ...] = ()  # ... except these of gcs_urls
 
@@ -75,7 +79,7 @@ class CompanionService:
         self.signing_report = RejectionReport(
             {url: s for url, s in zip(config.gcs_urls, self.signing, strict=True) if s}
         )
-        if config.telemetry is not None and hasattr(config.telemetry, "tap_links"):
+        if config.telemetry is not None:
             config.telemetry.tap_links(self)
         self._running = True
         self._t0_wall = time.monotonic()
@@ -232,7 +236,7 @@ class CompanionService:
                         self._publish(imu)
             now = time.monotonic()
             if not ready and self.config.telemetry is not None:
-                getattr(self.config.telemetry, "flush_due", lambda: None)()
+                self.config.telemetry.flush_due()
             if len(ready) > (link.sock in ready):
                 gcs.poll(now)
             if now >= next_tick:

@@ -33,7 +33,8 @@ class ZenohTelemetry:
     ) -> None:
         # mode "client": through a Zenoh router only (fleets across machines, docs/FLEETS.md)
         self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
-        # held up to 20 ms and put together: a lone put costs ~5x a put in a burst
+        # held up to 20 ms and put together: about half the CPU per message for the
+        # publisher and the recorder (logs.bus.TelemetryPublisher, bench/recorder.py --hold)
         self.pub = TelemetryPublisher(self.session, vehicle_id, hold_s=HOLD_S)
         self._last_control = -1
         self._last_mode: tuple | None = None

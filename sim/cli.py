@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
             vehicle,
             link_cfg,
             on_step=telemetry,
-            on_idle=telemetry.pub.flush if telemetry is not None else None,
+            on_idle=telemetry.flush if telemetry is not None else None,
         )
     except (ValueError, OSError, ZError) as exc:  # ZError: say, a client with no router up
         print(f"quad-sim: error: {exc}", file=sys.stderr)

@@ -26,7 +26,8 @@ class SimTelemetry:
         mode: str = "peer",
     ) -> None:
         self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
-        # held up to 20 ms and put together: a lone put costs ~5x a put in a burst
+        # held up to 20 ms and put together: about half the CPU per message for the
+        # publisher and the recorder (logs.bus.TelemetryPublisher, bench/recorder.py --hold)
         self.pub = TelemetryPublisher(self.session, vehicle_id, hold_s=HOLD_S)
         self.truth_every = truth_every
         self.seed = seed
@@ -113,6 +114,10 @@ class SimTelemetry:
                 {"severity": severity, "text": text, "source": "sim"},
                 time_us=round(t_s * 1e6),
             )
+
+    def flush(self) -> None:
+        """Put the held telemetry now (the link calls this while it waits)."""
+        self.pub.flush()
 
     def close(self) -> None:
         self.pub.close()
