@@ -48,8 +48,11 @@ RUNS = {
     # 20 simulated seconds here, so that it fires on the north or west leg
     "test_losing_the_ground_station_link_returns_and_lands_at_home": (
         *AUTOSTART, "--fault", "gcs-loss:20", "--param", "FS_GCS_TIMEOUT=2"),
+    # fly's retries wait in wall seconds while lockstep runs at 10x and more: at 20 % loss
+    # the upload, arming and take-off took 183 s of simulated time in one CI run, past
+    # the default limit (planned from t = 0), so this flight gets room of its own
     "test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission": (
-        "--fault", "gcs-drop:0.2"),
+        "--fault", "gcs-drop:0.2", "--max-sim-time", "600"),
     "test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_stop_the_mission": (
         "--fault", "gcs-garbage:1000"),
     "test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds": (
