@@ -29,7 +29,7 @@ sys.path.insert(0, str(REPO / "tests"))
 
 from flight_harness import Flight, convert  # noqa: E402
 
-from companion.geodesy import ned2geodetic  # noqa: E402
+from core.geodesy import ned2geodetic  # noqa: E402
 
 
 def in_process(estimator: str) -> dict:

@@ -2,7 +2,7 @@
 
     python bench/control.py [--json FILE]
 
-Scenarios (the tests in tests/test_control_flight.py fly the same functions):
+Scenarios (the tests in tests/flight/test_control_flight.py fly the same functions):
 - attitude steps with truth feedback: roll and pitch 10 deg, yaw 45 deg (figure 7.3):
   2 % settling time and overshoot;
 - hover with seed sensor noise and an attitude estimator of companion.attitude in the

@@ -47,11 +47,11 @@ sys.path.insert(0, str(REPO))
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from companion.geodesy import ned2geodetic  # noqa: E402
-from gcs.mission_model import Home  # noqa: E402
-from gcs.missions import write_mission  # noqa: E402
-from gcs.sitl_missions import HOME_UCC, mission_from_ne  # noqa: E402
-from gcs.sitl_procs import Child, ChildError, free_port, python_command  # noqa: E402
+from core.geodesy import ned2geodetic  # noqa: E402
+from core.mission.files import write_mission  # noqa: E402
+from core.mission.model import Home  # noqa: E402
+from sitl.missions import HOME_UCC, mission_from_ne  # noqa: E402
+from sitl.procs import Child, ChildError, free_port, python_command  # noqa: E402
 
 LEGS_NE_M = ((30.0, 0.0), (30.0, 30.0))
 ALT_M = 10.0

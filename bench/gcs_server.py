@@ -90,7 +90,7 @@ def bench_command(n: int = 500) -> dict:
 
 
 def bench_mission(n_items: int) -> list[dict]:
-    from companion.mission import MissionLimits
+    from core.mission.plan import MissionLimits
 
     ap, clock = FakeAutopilot(limits=MissionLimits(max_items=n_items)), WallClock()
     server = make_server(ap, max_mission_items=n_items)

@@ -53,7 +53,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.flights import Flight, fly  # noqa: E402
-from companion import geodesy  # noqa: E402
 from companion.gps_kf import (  # noqa: E402
     RECEIVERS,
     GpsKalmanFilter,
@@ -61,6 +60,7 @@ from companion.gps_kf import (  # noqa: E402
     hardware_params,
 )
 from companion.model import VehicleModel  # noqa: E402
+from core import geodesy  # noqa: E402
 from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import Faults, Window  # noqa: E402
 

@@ -1,7 +1,7 @@
 """The review's speed on a long flight: `quad-logs report` (target: 1 h of flight in 60 s
 or less), the reader alone, CSV export and replay.
 
-A demo flight (logs/demo_flight.py) of about DURATION seconds is written through the
+A demo flight (tests/demo_flight.py) of about DURATION seconds is written through the
 recorder's own writer with the simulator's and companion's rates: IMU 250 Hz, truth,
 barometer and the companion's four topics 50 Hz, GPS 5 Hz, sonar 10 Hz. Then each step
 is timed once (wall clock; the machine may be shared, so CPU time is printed too).
@@ -21,8 +21,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # the demo flight is a test fixture
 
-from logs.demo_flight import DemoFlight, write_demo_log  # noqa: E402
+from demo_flight import DemoFlight, write_demo_log  # noqa: E402
+
 from logs.reader import read_log  # noqa: E402
 from logs.report import write_report  # noqa: E402
 from logs.review import REVIEW_TOPICS  # noqa: E402

@@ -30,7 +30,7 @@ def one_run(*, imu_hz: float, estimator: str | None, gps_profile: str, seed: int
     with tempfile.TemporaryDirectory(prefix="bench_sitl_") as tmp:
         summary_path = Path(tmp) / "summary.json"
         result = subprocess.run(
-            [sys.executable, "-m", "gcs.sitl", "run", "--quiet", "--no-report",
+            [sys.executable, "-m", "sitl.cli", "run", "--quiet", "--no-report",
              "--imu-hz", f"{imu_hz:g}", *(["--estimator", estimator] if estimator else []),
              "--gps-profile", gps_profile, "--seed", str(seed),
              "--out", str(Path(tmp) / "run"), "--summary-json", str(summary_path)],

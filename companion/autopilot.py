@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 from companion.battery import Battery
 from companion.interfaces import CUSTOM_MODES, CommandResult, Event, VehicleStatus
-from companion.mission import (
+from core.mission.plan import (
     MISSION_ACCEPTED,
     MissionItem,
     MissionLimits,
@@ -393,7 +393,7 @@ class FlightAutopilot:
         return CommandResult(ACCEPTED)
 
     def _cmd_goto(self, lat: float, lon: float, alt: float, frame: int) -> CommandResult:
-        from companion.geodesy import geodetic2ned
+        from core.geodesy import geodetic2ned
 
         if not self.s.armed or self.s.landed_state == LANDED_ON_GROUND:
             return CommandResult(DENIED, "go-to refused: not flying")

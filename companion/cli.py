@@ -10,7 +10,7 @@ from pathlib import Path
 
 from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS
 from companion.gps_kf import RECEIVERS
-from logs.bus import add_zenoh_arguments
+from core.bus import add_zenoh_arguments
 
 
 class _Parser(argparse.ArgumentParser):
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signing_key = None
     if args.key is not None:
-        from companion.signing import read_key_file
+        from core.signing import read_key_file
 
         try:
             signing_key = read_key_file(args.key)

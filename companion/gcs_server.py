@@ -27,7 +27,7 @@ intervals). Stream intervals are the vehicle's, shared by all links (as ArduPilo
 Nothing raised while handling one message escapes `poll()`: it is counted in
 `stats["handler_errors"]` and kept in `last_error`.
 
-Signing (docs/SIGNING.md): `signing` gives each endpoint a `companion.signing.LinkSigning`
+Signing (docs/SIGNING.md): `signing` gives each endpoint a `core.signing.LinkSigning`
 or None (an unsigned link). A signed link passes on only frames signed with the key and
 newer than their stream's last, plus unsigned HEARTBEAT and RADIO_STATUS; an unsigned
 heartbeat there does not count as the ground station's for the link-loss failsafe.
@@ -41,13 +41,14 @@ from collections.abc import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion import mav_adapter, mav_ftp
+from companion import mav_ftp, mav_messages
 from companion.interfaces import Autopilot, CommandResult, VehicleStatus
 from companion.mav_links import UdpLink, parse_endpoint
 from companion.mission_protocol import Client, MissionProtocol
 from companion.param_protocol import ParamProtocol
 from companion.params import ParamStore
-from companion.signing import LinkSigning, is_signed
+from core import mavlink as mav_wire
+from core.signing import LinkSigning, is_signed
 
 # MAV_RESULT
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
@@ -266,7 +267,7 @@ class GcsServer:
             elif msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
                 self._send_home(status)
             else:
-                msg = mav_adapter.TELEMETRY[msg_id](status)
+                msg = mav_messages.TELEMETRY[msg_id](status)
                 if msg is not None:
                     self._broadcast(msg)
 
@@ -338,7 +339,7 @@ class GcsServer:
     def _on_command(self, msg, client: Client) -> None:
         self.stats["commands"] += 1
         if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_INT:
-            params, frame = mav_adapter.command_int_params(msg), msg.frame
+            params, frame = mav_wire.command_int_params(msg), msg.frame
         else:
             params = (
                 msg.param1,
@@ -395,7 +396,7 @@ class GcsServer:
         return CommandResult(ACCEPTED), [self._autopilot_version()]
 
     def _cmd_get_home(self, params) -> tuple[CommandResult, list]:
-        home = mav_adapter.home_position(self.autopilot.status())
+        home = mav_messages.home_position(self.autopilot.status())
         if home is None:
             return CommandResult(TEMPORARILY_REJECTED, HOME_UNKNOWN), []
         return CommandResult(ACCEPTED), [home]
@@ -406,9 +407,9 @@ class GcsServer:
             return CommandResult(ACCEPTED), [self._autopilot_version()]
         if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
             return self._cmd_get_home(params)
-        if msg_id not in mav_adapter.TELEMETRY:
+        if msg_id not in mav_messages.TELEMETRY:
             return CommandResult(UNSUPPORTED, f"message {params[0]:g} cannot be requested"), []
-        return CommandResult(ACCEPTED), [mav_adapter.TELEMETRY[msg_id](self.autopilot.status())]
+        return CommandResult(ACCEPTED), [mav_messages.TELEMETRY[msg_id](self.autopilot.status())]
 
     def _cmd_set_interval(self, params) -> tuple[CommandResult, list]:
         msg_id, interval_us = _message_id(params[0]), params[1]
@@ -463,11 +464,11 @@ class GcsServer:
                 self.stats["unknown_events"] += 1
 
     def _send_current(self, seq: int, status: VehicleStatus) -> None:
-        self._broadcast(mav_adapter.mission_current(seq, status))
+        self._broadcast(mav_messages.mission_current(seq, status))
         self._last_current = (seq, status.mission_total, status.mission_state)
 
     def _send_home(self, status: VehicleStatus) -> None:
-        msg = mav_adapter.home_position(status)
+        msg = mav_messages.home_position(status)
         if msg is not None:
             self._broadcast(msg)
             self._last_home = status.home
@@ -496,7 +497,7 @@ def _message_id(value: float) -> int:
 def _intervals(rates_hz: dict[int, float]) -> dict[int, float | None]:
     out: dict[int, float | None] = {}
     for msg_id, rate in rates_hz.items():
-        if msg_id not in mav_adapter.TELEMETRY:
+        if msg_id not in mav_messages.TELEMETRY:
             raise ValueError(f"no telemetry stream for message id {msg_id!r}")
         if not (isinstance(rate, int | float) and math.isfinite(rate) and rate >= 0):
             raise ValueError(f"stream rate for message {msg_id} must be >= 0 Hz, got {rate!r}")

@@ -41,7 +41,7 @@ the thrust model does not know the wind. Cost: predict about 15 us, update_gps a
 0.3 ms (bench/gps_kf.py measures it).
 
 Corrections:
-    ``update_gps``    horizontal position (lat/lon -> NED by companion.geodesy), horizontal
+    ``update_gps``    horizontal position (lat/lon -> NED by core.geodesy), horizontal
                       velocity from speed and course over ground ((3.26) with the signs of
                       NOTES.md), vertical position and, if given, vertical velocity;
                       R from the receiver profile ((23.1), (23.2) for the seed receiver),
@@ -85,7 +85,6 @@ from scipy.linalg import expm
 from scipy.signal import cont2discrete
 from scipy.stats import chi2
 
-from companion import geodesy
 from companion.gps_kf_params import (
     HARDWARE,
     I_BARO,
@@ -104,6 +103,7 @@ from companion.gps_kf_params import (
     Status,
     hardware_params,
 )
+from core import geodesy
 
 STILL_SPEED_MPS = 0.5  # below this mean ground speed the origin's fixes are one place
 

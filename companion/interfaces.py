@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from companion.mission import MissionItem
+from core.mission.plan import MissionItem
 
 # ArduCopter custom-mode numbers (INTEROP.md) and the companion's mode behind each.
 CUSTOM_MODES = {

@@ -11,7 +11,7 @@ datagram never corrupts the next one. Malformed frames (bad CRC, bad prefix,
 truncation), frames of messages this dialect does not know, and gaps in a sender's
 sequence numbers are counted in `stats`.
 
-Signing (`companion.signing`, docs/SIGNING.md): a link given a `LinkSigning` signs what
+Signing (`core.signing`, docs/SIGNING.md): a link given a `LinkSigning` signs what
 it sends and shares that state with every peer's parser, so a frame replayed from
 another address is still a replay; frames refused by the signature check are counted
 in `stats["signing_rejected"]` (by reason in the `LinkSigning`), not as malformed.
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.signing import LinkSigning, attach
+from core.signing import LinkSigning, attach
 
 KINDS = ("udpin", "udpout")
 MAX_DATAGRAM = 65535

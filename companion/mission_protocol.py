@@ -5,7 +5,7 @@ component) -> MISSION_ITEM_INT, or the legacy MISSION_ITEM with float degrees (t
 following requests are plain MISSION_REQUEST, the style the client used) -> after the
 last item the whole mission goes to `autopilot.replace_mission`, which validates and
 installs it atomically -> MISSION_ACK with its result. Each item is built with
-`companion.mission.make_item`; a bad item ends the upload at once with the
+`core.mission.plan.make_item`; a bad item ends the upload at once with the
 MAV_MISSION_* code naming the field and a STATUSTEXT with the reason, and the old
 mission stays. A request not answered within `timeout_s` is sent again, `retries` times,
 then the upload is cancelled (MISSION_ACK OPERATION_CANCELLED). An item with a later seq
@@ -34,9 +34,10 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion import mav_adapter
+from companion import mav_messages
 from companion.interfaces import Autopilot
-from companion.mission import (
+from core import mavlink as mav_wire
+from core.mission.plan import (
     MISSION_ACCEPTED,
     MISSION_DENIED,
     MISSION_INVALID_SEQUENCE,
@@ -249,7 +250,7 @@ class MissionProtocol:
             self.stats["mission_out_of_order"] += 1
             self._request(up, now_s)
             return
-        item, result, reason = make_item(**mav_adapter.item_fields(msg))
+        item, result, reason = make_item(**mav_wire.item_fields(msg))
         if item is None:
             self.upload = None
             self._refuse(client, result, f"Mission item {msg.seq}: {_short(reason)}")
@@ -328,9 +329,7 @@ class MissionProtocol:
             return
         self._send(
             client,
-            mav_adapter.item_message(
-                items[msg.seq], client.system, client.component, legacy=legacy
-            ),
+            mav_wire.item_message(items[msg.seq], client.system, client.component, legacy=legacy),
         )
 
     def _on_ack(self, msg, client: Client, now_s: float) -> None:
@@ -366,7 +365,7 @@ class MissionProtocol:
             self.stats["mission_rejected"] += 1
             self._say(f"Mission item {msg.seq} cannot be made current", MAV_SEVERITY_WARNING)
         status = self.autopilot.status()  # the answer is MISSION_CURRENT, as it now is
-        self._broadcast(mav_adapter.mission_current(status.mission_seq, status))
+        self._broadcast(mav_messages.mission_current(status.mission_seq, status))
 
     # -- answers -------------------------------------------------------------------
     def _ack(self, client: Client, result: int, mission_type: int = MISSION_TYPE_MISSION) -> None:

@@ -28,7 +28,7 @@ SONAR_HEIGHT_LANDED_M = 0.10  # the sonar's reading when the vehicle stands on t
 GPS_TIMEOUT_S = 2.5
 # The vertical flies on the barometer (and the sonar near the ground): GPS altitude is
 # given almost no weight, since its metres of noise, and the filter's reset to it after
-# an outage, moved the height above ground by 2 m in SITL (tests/test_sitl_faults.py).
+# an outage, moved the height above ground by 2 m in SITL (tests/sitl/test_sitl_faults.py).
 GPS_EPV_FLOOR_M = 100.0
 # 1-sigma horizontal error beyond which the position is not valid for flight. The seed
 # receiver alone is 17 m (1 sigma, 23.1 and 23.2); its filtered position wanders by
@@ -70,7 +70,7 @@ XY_WEIGHTS = {
 # (19.2); calibrated here, (0.5 deg/s)^2 (the 2 s mean's own error is 0.004 deg/s). With
 # (0.1 rad/s)^2 the bias, not learnt in motion, kept the tilt variance at ~4 deg, the
 # drag-dominated accelerometer steered the tilt and the closed-loop hover of
-# tests/test_control_flight.py oscillated to 17.7 deg; with this, 0.04 deg.
+# tests/flight/test_control_flight.py oscillated to 17.7 deg; with this, 0.04 deg.
 FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {
     "cf1": {"tau_s": 20.0},
     "cf2": {"kp": 0.05, "ki": 0.001},

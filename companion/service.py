@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING
 from companion.autopilot import PARAMS, FlightAutopilot
 from companion.interfaces import VehicleStatus
 from companion.pipeline import Pipeline, PipelineConfig
-from companion.signing import LinkSigning, RejectionReport, SigningKey
 from companion.vehicle_link import VehicleLink
+from core.signing import LinkSigning, RejectionReport, SigningKey
 
 if TYPE_CHECKING:
     from companion.telemetry import ZenohTelemetry
@@ -94,8 +94,8 @@ class CompanionService:
         self.autopilot.p[name] = value
 
     def _load_mission(self, path: Path) -> None:
-        from companion.mission import MissionItem
-        from gcs.missions import read_mission
+        from core.mission.files import read_mission
+        from core.mission.plan import MissionItem
 
         mission = read_mission(path)  # raises MissionFileError naming file, line, field
         h = mission.home
@@ -124,7 +124,7 @@ class CompanionService:
         vel = nav.vel_ned_mps if nav else (0.0, 0.0, 0.0)
         home = ap.home
         if home is not None and pl.kf.initialised:
-            from companion.geodesy import ned2geodetic
+            from core.geodesy import ned2geodetic
 
             lat, lon, alt = ned2geodetic(pos[0], pos[1], pos[2], *home)
         else:

@@ -1,4 +1,4 @@
-"""The companion's internal telemetry on Zenoh (topics and schemas: logs/schemas.py).
+"""The companion's internal telemetry on Zenoh (topics and schemas: core/schemas.py).
 
 At every control step: estimate/attitude, estimate/position, setpoint, actuators; the
 mode when it changes (and once a second); every autopilot event; a meta record at start.
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from logs.bus import TelemetryPublisher, mavlink_frame_payload, open_session
+from core.bus import TelemetryPublisher, mavlink_frame_payload, open_session
 
 HOLD_S = 0.02  # telemetry is held at most this long (wall clock) before it goes out
 
@@ -34,7 +34,7 @@ class ZenohTelemetry:
         # mode "client": through a Zenoh router only (fleets across machines, docs/FLEETS.md)
         self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
         # held up to 20 ms and put together: about half the CPU per message for the
-        # publisher and the recorder (logs.bus.TelemetryPublisher, bench/recorder.py --hold)
+        # publisher and the recorder (core.bus.TelemetryPublisher, bench/recorder.py --hold)
         self.pub = TelemetryPublisher(self.session, vehicle_id, hold_s=HOLD_S)
         self._last_control = -1
         self._last_mode: tuple | None = None
@@ -98,7 +98,7 @@ class ZenohTelemetry:
         )
         nav = pl.nav
         if nav is not None and pl.kf.initialised and ap.home is not None:
-            from companion.geodesy import ned2geodetic
+            from core.geodesy import ned2geodetic
 
             lat, lon, alt = ned2geodetic(*nav.pos_ned_m, *ap.home)
             kf = pl.kf.state

@@ -5,7 +5,7 @@ Out: HIL_ACTUATOR_CONTROLS stamped with the sensor time it answers, motors 1..4 
 fraction of the pulse range, the armed flag in `mode`, lockstep flag set.
 HIL_STATE_QUATERNION (truth) is ignored: the flight stack never sees truth.
 
-MAVLink's scaled integers (1e-7 deg, mm, cm/s, cdeg) are converted here and nowhere else.
+MAVLink's scaled integers (1e-7 deg, mm, cm/s, cdeg) are converted by `core.mavlink`.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from collections import Counter
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from core.mavlink import cdeg_to_deg, cm_to_m, e7_to_deg, mm_to_m
 
 ARMED_FLAG = 128
 LOCKSTEP_FLAG = 1
@@ -118,16 +120,19 @@ class VehicleLink:
                                     m.pressure_alt, m.abs_pressure)  # fmt: skip
                 elif kind == "HIL_GPS":
                     gps = GpsReading(
-                        m.time_usec, m.fix_type, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
-                        (m.vn * 0.01, m.ve * 0.01, m.vd * 0.01), m.vel * 0.01,
-                        None if m.cog == 65535 else m.cog * 0.01, m.eph * 0.01, m.epv * 0.01,
+                        m.time_usec, m.fix_type, e7_to_deg(m.lat), e7_to_deg(m.lon),
+                        mm_to_m(m.alt), (cm_to_m(m.vn), cm_to_m(m.ve), cm_to_m(m.vd)),
+                        cm_to_m(m.vel), cdeg_to_deg(m.cog), cm_to_m(m.eph), cm_to_m(m.epv),
                         m.satellites_visible,
                     )  # fmt: skip
                 elif kind == "DISTANCE_SENSOR":
                     valid = m.min_distance <= m.current_distance <= m.max_distance
-                    sonar = SonarReading(m.time_boot_ms * 1000,
-                                         m.current_distance * 0.01 if valid else None,
-                                         m.min_distance * 0.01, m.max_distance * 0.01)  # fmt: skip
+                    sonar = SonarReading(
+                        m.time_boot_ms * 1000,
+                        cm_to_m(m.current_distance) if valid else None,
+                        cm_to_m(m.min_distance),
+                        cm_to_m(m.max_distance),
+                    )
                 elif kind == "BAD_DATA":
                     self.stats["malformed"] += 1
             if imu is None:

@@ -1,1 +1,1 @@
-"""Ground station: mission files (`gcs.missions`) and the `quad-gcs` command line."""
+"""Ground station: mission files (`core.mission.files`) and the `quad-gcs` command line."""

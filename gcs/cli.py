@@ -12,15 +12,8 @@ import math
 import sys
 from pathlib import Path
 
-from companion.signing import key_from_passphrase, new_key_file, read_key_file, write_key_file
-from gcs.errors import LinkTimeout, MissionFileError, VehicleRefused
-from gcs.fleet import collect_fleet, fleet_json, fleet_text
-from gcs.fly import check_flyable, fly
-from gcs.link import SETTABLE_MODES, Link
-from gcs.mission_model import Home
-from gcs.mission_summary import summarize
-from gcs.mission_transfer import clear_mission, download_mission, upload_mission
-from gcs.missions import (
+from core.errors import LinkTimeout, MissionFileError, VehicleRefused
+from core.mission.files import (
     FORMATS,
     MissionLimits,
     detect_format,
@@ -28,6 +21,13 @@ from gcs.missions import (
     read_mission,
     write_mission,
 )
+from core.mission.model import Home
+from core.mission.summary import summarize
+from core.signing import key_from_passphrase, new_key_file, read_key_file, write_key_file
+from gcs.fleet import collect_fleet, fleet_json, fleet_text
+from gcs.fly import check_flyable, fly
+from gcs.link import SETTABLE_MODES, Link
+from gcs.mission_transfer import clear_mission, download_mission, upload_mission
 from gcs.params import (
     check_name,
     format_param_file,

@@ -13,7 +13,7 @@ import json
 import time
 from dataclasses import dataclass, field
 
-from gcs.errors import LinkTimeout
+from core.errors import LinkTimeout
 from gcs.link import MAV_MODE_FLAG_SAFETY_ARMED, Link, Vehicle, mode_name
 from gcs.status import Status, status_from, status_json
 

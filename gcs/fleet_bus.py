@@ -2,7 +2,7 @@
 
 Where MAVLink does not reach (vehicles on other machines, behind a Zenoh router), the
 companions' own telemetry does: this listens to ``quad/*/mode`` and
-``quad/*/estimate/position`` (logs/schemas.py) for a while and reports, per vehicle id,
+``quad/*/estimate/position`` (core/schemas.py) for a while and reports, per vehicle id,
 the latest mode, arming, landed flag and estimated position. Through a router, connect
 in client mode (docs/FLEETS.md).
 """
@@ -14,7 +14,7 @@ import threading
 import time
 from dataclasses import asdict, dataclass
 
-from logs import bus
+from core import bus
 
 
 @dataclass(kw_only=True)

@@ -24,14 +24,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from companion.geodesy import distance_bearing
-from gcs.errors import LinkTimeout, MissionFileError, VehicleRefused
+from core.errors import LinkTimeout, MissionFileError, VehicleRefused
+from core.geodesy import distance_bearing
+from core.mavlink import global_position
+from core.mission.model import NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_TAKEOFF, Mission
+from core.mission.summary import MissionSummary, alt_above_home_m, reference_of, summarize
 from gcs.link import Link
-from gcs.mission_model import NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_TAKEOFF, Mission
-from gcs.mission_summary import MissionSummary, alt_above_home_m, reference_of, summarize
 from gcs.mission_transfer import sends_home_item, upload_mission
 from gcs.show import duration_text
-from gcs.wire import global_position
 
 LANDED_ON_GROUND = 1
 MISSION_STATE_COMPLETE = 5

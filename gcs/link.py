@@ -37,9 +37,9 @@ from dataclasses import dataclass
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.signing import LinkSigning, SigningKey, attach, frame_is_signed
-from gcs.errors import LinkError, LinkTimeout, VehicleRefused
-from gcs.wire import deg_to_e7
+from core.errors import LinkError, LinkTimeout, VehicleRefused
+from core.mavlink import deg_to_e7
+from core.signing import LinkSigning, SigningKey, attach, frame_is_signed
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER

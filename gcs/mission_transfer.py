@@ -8,7 +8,7 @@ Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT per item,
 re-requested after `mission_item_timeout_s`, out-of-order items dropped -> our
 MISSION_ACK. Clear: MISSION_CLEAR_ALL -> MISSION_ACK, resent on timeout.
 
-Item numbering on the wire (see `gcs.mission_model`): with an ArduPilot vehicle, seq 0
+Item numbering on the wire (see `core.mission.model`): with an ArduPilot vehicle, seq 0
 is home and item k is seq k; otherwise item k is seq k - 1 and no home is sent.
 """
 
@@ -18,10 +18,8 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs.errors import LinkTimeout, VehicleRefused
-from gcs.link import Link, enum_text
-from gcs.mission_model import Mission
-from gcs.wire import (
+from core.errors import LinkTimeout, VehicleRefused
+from core.mavlink import (
     WireItem,
     home_from_wire,
     home_to_wire,
@@ -29,6 +27,8 @@ from gcs.wire import (
     item_to_wire,
     wire_from_message,
 )
+from core.mission.model import Mission
+from gcs.link import Link, enum_text
 
 MISSION_TYPE = mavlink2.MAV_MISSION_TYPE_MISSION
 

@@ -21,8 +21,8 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from gcs.errors import LinkTimeout, VehicleRefused
-from gcs.formats.numbers import format_number
+from core.errors import LinkTimeout, VehicleRefused
+from core.mission.formats.numbers import format_number
 from gcs.link import Link
 
 _INTEGER_TYPES = frozenset(

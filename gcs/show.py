@@ -6,8 +6,8 @@ import dataclasses
 import json
 import math
 
-from gcs.mission_model import Mission
-from gcs.mission_summary import MissionSummary
+from core.mission.model import Mission
+from core.mission.summary import MissionSummary
 
 
 def _json_safe(value):

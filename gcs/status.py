@@ -8,8 +8,8 @@ import math
 import time
 from dataclasses import dataclass
 
+from core.mavlink import Battery, GlobalPosition, GpsFix, battery, global_position, gps_fix
 from gcs.link import Link, enum_text
-from gcs.wire import Battery, GlobalPosition, GpsFix, battery, global_position, gps_fix
 
 LANDED_STATES = {0: "UNDEFINED", 1: "ON_GROUND", 2: "IN_AIR", 3: "TAKEOFF", 4: "LANDING"}
 MISSION_STATES = {

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import zenoh
 
-from logs import bus, review_cli
-from logs.errors import LogFileError, StorageError
+from core import bus
+from core.errors import LogFileError, StorageError
+from logs import review_cli
 from logs.info import format_info, info_dict, read_info
 from logs.recorder import Recorder, RecorderConfig
 from logs.recover import recover

@@ -8,7 +8,7 @@ from pathlib import Path
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
-from logs.errors import StorageError
+from core.errors import StorageError
 
 COMPRESSIONS = {
     "zstd": CompressionType.ZSTD,

@@ -16,7 +16,7 @@ from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Header, Message, Metadata, Schema
 
-from logs.errors import EmptyLogError, LogFileError, TruncatedLogError
+from core.errors import EmptyLogError, LogFileError, TruncatedLogError
 from logs.reading import ScanState, check_mcap, scan_records
 
 GAP_FACTOR = 5.0  # a gap is an interval longer than GAP_FACTOR median intervals ...

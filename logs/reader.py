@@ -44,7 +44,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Metadata, Schema
 
-from logs.errors import EmptyLogError, LogError, TruncatedLogError
+from core.errors import EmptyLogError, LogError, TruncatedLogError
 from logs.reading import MCAP_MAGIC, check_mcap
 
 __all__ = [

@@ -15,7 +15,7 @@ from mcap.exceptions import McapError
 from mcap.records import McapRecord
 from mcap.stream_reader import StreamReader
 
-from logs.errors import EmptyLogError, LogFileError, NotMcapError
+from core.errors import EmptyLogError, LogFileError, NotMcapError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 FOOTER_RECORD_BYTES = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, offsets, crc

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import zenoh
 
-from logs import bus, foxglove, schemas
+from core import bus, schemas
+from logs import foxglove
 from logs.flight_file import COMPRESSIONS, FlightFile, FlightFileSummary, SchemaSpec
 
 _BATCH = 1000  # samples written between checks of the flush clock
@@ -98,7 +99,7 @@ class _Vehicle:
 class Recorder:
     """``start()`` subscribes; ``poll()`` writes what arrived; ``close()`` finishes the files.
 
-    Write errors surface as ``logs.errors.StorageError`` from ``poll``/``record``.
+    Write errors surface as ``core.errors.StorageError`` from ``poll``/``record``.
     """
 
     def __init__(

@@ -12,7 +12,7 @@ from pathlib import Path
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from logs.errors import EmptyLogError, LogFileError, StorageError
+from core.errors import EmptyLogError, LogFileError, StorageError
 from logs.reading import ScanState, check_mcap, scan_records
 
 

@@ -34,6 +34,13 @@ CALIBRATION_S = 2.0  # companion/pipeline.py GYRO_CAL_S (19.2)
 SETTLE_S = 3.0  # companion/pipeline.py CONVERGE_S
 
 
+def check_estimator(name: str, params: dict | None = None) -> None:
+    """ValueError for an unknown estimator name or parameter, before a log is read."""
+    from companion.attitude import make_estimator
+
+    make_estimator(name, **(params or {}))
+
+
 def flight_params(name: str) -> dict:
     """The parameters the companion flies estimator ``name`` with (its flight settings)."""
     from companion.pipeline import FLIGHT_ESTIMATOR_PARAMS

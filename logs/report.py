@@ -59,7 +59,7 @@ def write_report(
     log = read_log(path, topics=REVIEW_TOPICS, partial=partial,
                    progress=None if progress is None else progress.update)  # fmt: skip
     if not any(len(t) for name, t in log.topics.items() if name not in ("meta",)):
-        from logs.errors import EmptyLogError
+        from core.errors import EmptyLogError
 
         raise EmptyLogError(Path(path), "no telemetry to review (no quad/<vehicle>/... messages)")
     review = review_flight(log, mission=mission, mission_name=mission_name)

@@ -3,13 +3,13 @@ modes, events, and the metrics of ``quad-logs report`` (``flight_metrics``).
 
 Home: the companion's (from ``estimate/position``, whose NED position is about it),
 else the simulator's (``truth``), else the mission file's, else the first 3-D GPS fix.
-Every track is put in NED about that one home through ``companion.geodesy``, so truth,
+Every track is put in NED about that one home through ``core.geodesy``, so truth,
 filter, raw GPS and waypoints compare directly; truth without a geodetic position
 keeps its own ``pos_ned_m``.
 
 Waypoints: from the mission transferred on the ``mavlink`` channel (MISSION_ITEM_INT
 frames, e.g. a converted tlog), or from a mission file (``mission=``), made into NED
-steps by the companion's own ``companion.mission.build_plan``.
+steps by the companion's own ``core.mission.plan.build_plan``.
 Legs: from the "reached item N" events and the spans in the mission mode (logs.metrics).
 """
 
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.geodesy import geodetic2ned, ned2geodetic
+from core.geodesy import geodetic2ned, ned2geodetic
 from logs import metrics
 from logs.reader import FlightLog, angle_error_deg, interp, interp_angle_deg
 
@@ -165,8 +165,8 @@ def mission_items_from_mavlink(topic) -> list:
     the raw frames of a ``mavlink`` topic, as MissionItems; [] if there is none."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from companion.mav_adapter import item_fields
-    from companion.mission import MissionItem
+    from core.mavlink import item_fields
+    from core.mission.plan import MissionItem
 
     parser = mavlink.MAVLink(None)
     parser.robust_parsing = True
@@ -196,7 +196,7 @@ def mission_items_from_mavlink(topic) -> list:
 
 
 def _waypoints(items: list, home, here_ned_m) -> tuple[Waypoint, ...]:
-    from companion.mission import build_plan
+    from core.mission.plan import build_plan
 
     steps = build_plan(items, home, tuple(here_ned_m))
     return tuple(
@@ -206,7 +206,7 @@ def _waypoints(items: list, home, here_ned_m) -> tuple[Waypoint, ...]:
 
 def _file_items(mission, home) -> list:
     """A mission file's items behind a home item 0, as the companion loads them."""
-    from companion.mission import MissionItem
+    from core.mission.plan import MissionItem
 
     home_item = MissionItem(
         seq=0, frame=0, command=16, lat_deg=home[0], lon_deg=home[1], alt_m=home[2]
@@ -216,7 +216,7 @@ def _file_items(mission, home) -> list:
 
 # ---------------------------------------------------------------------------- review
 def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> FlightReview:
-    """Put ``log`` in one frame. ``mission``: a ``gcs.missions.Mission`` (from
+    """Put ``log`` in one frame. ``mission``: a ``core.mission.files.Mission`` (from
     ``read_mission``), used when the log carries no mission of its own."""
     home, home_source = _find_home(log, mission)
     truth = estimate = gps = None
@@ -495,6 +495,6 @@ def _json_safe(value):
 
 def load_mission(path: Path):
     """A mission file through the ground station's reader (MissionFileError if bad)."""
-    from gcs.missions import read_mission
+    from core.mission.files import read_mission
 
     return read_mission(path)

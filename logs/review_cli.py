@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-from logs.errors import StorageError
+from core.errors import StorageError
 from logs.progress import Progress
 
 EXIT_OK = 0
@@ -174,18 +174,12 @@ def _params(pairs: list[str]) -> dict:
     return params
 
 
-def _check_estimator(name: str, params: dict | None = None) -> None:
-    from companion.attitude import make_estimator
-
-    make_estimator(name, **(params or {}))  # ValueError for an unknown name or parameter
-
-
 def _replay(args: argparse.Namespace) -> int:
     from logs.reader import read_log
-    from logs.replay import format_replay, replay
+    from logs.replay import check_estimator, format_replay, replay
 
     params = _params(args.param)
-    _check_estimator(args.estimator, params)
+    check_estimator(args.estimator, params)
     with Progress("replay") as progress:
         progress.stage("reading")
         log = read_log(args.file, topics=["sensors/imu", "estimate/attitude", "truth", "meta"],
@@ -199,9 +193,10 @@ def _replay(args: argparse.Namespace) -> int:
 
 def _tune(args: argparse.Namespace) -> int:
     from logs.reader import read_log
+    from logs.replay import check_estimator
     from logs.tune import format_tune, tune
 
-    _check_estimator(args.estimator)
+    check_estimator(args.estimator)
     if args.iterations < 1:
         raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
     with Progress("tune") as progress:

@@ -2,7 +2,7 @@
 
 zenoh-python opens a router as it opens any session (``mode: "router"``); no ``zenohd``
 binary is needed (no PyPI wheel ships one). The router listens on explicit endpoints
-only (default ``tcp/127.0.0.1:7447``, ``logs.bus.DEFAULT_ENDPOINT``: put a LAN address
+only (default ``tcp/127.0.0.1:7447``, ``core.bus.DEFAULT_ENDPOINT``: put a LAN address
 here to serve other machines) and may connect to other routers. Multicast scouting is
 off, as everywhere in the project.
 
@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import zenoh
 
-_ENDPOINT = re.compile(r"^[a-z0-9]+/\S+$")  # as logs.bus accepts them
+_ENDPOINT = re.compile(r"^[a-z0-9]+/\S+$")  # as core.bus accepts them
 
 
 def _endpoints(name: str, endpoints: list[str] | None) -> list[str]:

@@ -13,7 +13,7 @@ import sys
 import time
 from typing import Any
 
-from logs import bus, schemas
+from core import bus, schemas
 
 SENSOR_TOPICS = ("sensors/imu", "sensors/gps", "sensors/sonar", "sensors/baro")
 # A MAVLink 2 HEARTBEAT from system 1, component 1 (quad-rotor, ArduPilot, standby), as

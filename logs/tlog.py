@@ -30,11 +30,11 @@ from pathlib import Path
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from scipy.spatial.transform import Rotation
 
-from companion.attitude.rotations import quat_from_euler
-from companion.geodesy import geodetic2ned, speed_course2ned
-from logs import bus, schemas
-from logs.errors import LogFileError, StorageError
+from core import bus, schemas
+from core.errors import LogFileError, StorageError
+from core.geodesy import geodetic2ned, speed_course2ned
 from logs.flight_file import FlightFile, SchemaSpec
 
 MAV_TYPE_GCS = 6
@@ -171,6 +171,12 @@ def mode_name(message) -> str:
     return str(mavutil.mode_string_v10(message)).lower()
 
 
+def _quat_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> list[float]:
+    """Body -> NED quaternion [w, x, y, z] of ATTITUDE's angles (yaw, then pitch, then roll)."""
+    x, y, z, w = Rotation.from_euler("ZYX", [yaw_rad, pitch_rad, roll_rad]).as_quat()
+    return [float(w), float(x), float(y), float(z)]
+
+
 class _Mapper:
     """MAVLink messages of the vehicle -> (topic, payload)."""
 
@@ -184,7 +190,7 @@ class _Mapper:
             roll, pitch, yaw = float(m.roll), float(m.pitch), float(m.yaw)
             return "estimate/attitude", {
                 "estimator": "mavlink",
-                "quat_wxyz": list(quat_from_euler(roll, pitch, yaw)),
+                "quat_wxyz": _quat_wxyz(roll, pitch, yaw),
                 "euler_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
                 "rates_rad_s": [float(m.rollspeed), float(m.pitchspeed), float(m.yawspeed)],
                 "gyro_bias_rad_s": None,

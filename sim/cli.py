@@ -9,7 +9,7 @@ from pathlib import Path
 
 from zenoh import ZError
 
-from logs.bus import add_zenoh_arguments
+from core.bus import add_zenoh_arguments
 from sim.environment import WindConfig
 from sim.link import LinkConfig, SimLink
 from sim.sensors import GPS_PROFILES, IMU_PROFILES

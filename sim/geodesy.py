@@ -1,6 +1,6 @@
 """The simulator's own WGS-84 conversion from true NED to latitude, longitude, altitude.
 
-Deliberately separate from `companion/geodesy.py`: the simulator is the independent
+Deliberately separate from `core/geodesy.py`: the simulator is the independent
 check on the companion, so the two must not share code. Tested against pyproj/pymap3d.
 """
 

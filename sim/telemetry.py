@@ -1,4 +1,4 @@
-"""The simulator's telemetry on Zenoh: raw sensors and truth (topics: logs/schemas.py).
+"""The simulator's telemetry on Zenoh: raw sensors and truth (topics: core/schemas.py).
 
 Every IMU sample (sensors/imu), every GPS fix and sonar reading, the barometer and the
 truth at the truth rate, events (hard landings, lift-off) and a meta record at start.
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from logs.bus import TelemetryPublisher, open_session
+from core.bus import TelemetryPublisher, open_session
 from sim.vehicle import Vehicle
 
 HOLD_S = 0.02  # telemetry is held at most this long (wall clock) before it goes out
@@ -27,7 +27,7 @@ class SimTelemetry:
     ) -> None:
         self.session = open_session(connect=connect or None, listen=listen or None, mode=mode)
         # held up to 20 ms and put together: about half the CPU per message for the
-        # publisher and the recorder (logs.bus.TelemetryPublisher, bench/recorder.py --hold)
+        # publisher and the recorder (core.bus.TelemetryPublisher, bench/recorder.py --hold)
         self.pub = TelemetryPublisher(self.session, vehicle_id, hold_s=HOLD_S)
         self.truth_every = truth_every
         self.seed = seed

@@ -92,7 +92,9 @@ def tilt_error_deg(q_est, q_true) -> float:
     """Angle between the estimated and true down axes seen in the body."""
     d1 = quat_to_rotmat(q_est)[2]
     d2 = quat_to_rotmat(q_true)[2]
-    return math.degrees(math.acos(max(-1.0, min(1.0, float(d1 @ d2)))))
+    # atan2(|d1 x d2|, d1 . d2): acos of a dot product near 1 cannot resolve less than
+    # about 1.2e-6 deg (one rounding of the dot product), atan2 resolves to 1e-14
+    return math.degrees(math.atan2(float(np.linalg.norm(np.cross(d1, d2))), float(d1 @ d2)))
 
 
 def yaw_error_deg(yaw_est: float, yaw_true: float) -> float:

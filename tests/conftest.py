@@ -17,6 +17,15 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
+TIERS = ("unit", "flight", "sitl", "interop", "fuzz")
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """Each test is marked with its tier, the folder it is in (`-m sitl`, `-m "not fuzz"`)."""
+    for item in items:
+        tier = Path(str(item.path)).relative_to(REPO / "tests").parts[0]
+        if tier in TIERS:
+            item.add_marker(getattr(pytest.mark, tier))
 
 
 class Proc:

@@ -1,5 +1,5 @@
 """Coverage-guided fuzzing (atheris, libFuzzer) of the input paths that
-tests/test_fuzz_inputs.py fuzzes with hypothesis: the mission file parsers, the
+tests/fuzz/test_fuzz_inputs.py fuzzes with hypothesis: the mission file parsers, the
 companion's ground-station server and the simulator's HIL input.
 
 Each input picks a target with its first byte. Mission targets read the rest as text
@@ -28,8 +28,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 with atheris.instrument_imports(include=["gcs", "companion", "sim"]):
     from companion.service import CompanionService, ServiceConfig
-    from gcs.errors import MissionFileError
-    from gcs.missions import check_mission, parse_mission
+    from core.errors import MissionFileError
+    from core.mission.files import check_mission, parse_mission
     from sim.link import LinkConfig, SimLink
     from sim.vehicle import Vehicle, VehicleConfig
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.geodesy import geodetic2ned, ned2geodetic
+from core.geodesy import geodetic2ned, ned2geodetic
 from gcs.link import open_mavlink2
 
 AUTO, GUIDED, LOITER, RTL, LAND, STABILIZE, BRAKE = 3, 4, 5, 6, 9, 0, 17

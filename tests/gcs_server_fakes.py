@@ -1,7 +1,7 @@
 """For the GcsServer tests: a recording fake Autopilot and a pymavlink ground station.
 
 The fake implements `companion.interfaces.Autopilot` with canned statuses and results
-and records every call; its `replace_mission` runs the real `companion.mission.check_items`
+and records every call; its `replace_mission` runs the real `core.mission.plan.check_items`
 so that result codes are the vehicle's. The ground station is a raw UDP socket with
 pymavlink's encoder and parser on 127.0.0.1; it pumps the server (single-threaded, as
 the companion's loop does) while it waits for an answer, with a timeout on every wait.
@@ -22,8 +22,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.gcs_server import GcsServer
 from companion.interfaces import CommandResult, Event, VehicleStatus
-from companion.mission import MISSION_ACCEPTED, MissionItem, MissionLimits, check_items
 from companion.params import ParamStore
+from core.mission.plan import MISSION_ACCEPTED, MissionItem, MissionLimits, check_items
 
 HOME = (47.397742, 8.545594, 488.0)
 SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x10000000  # gyro accel mag baro gps prearm

@@ -9,7 +9,7 @@ import struct
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.signing import LinkSigning, SigningKey, attach
+from core.signing import LinkSigning, SigningKey, attach
 
 M = mavlink
 INT_RANGES = {

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.geodesy import geodetic2ned
-from gcs.missions import write_mission
-from gcs.sitl_missions import mission_from_ne
+from core.geodesy import geodetic2ned
+from core.mission.files import write_mission
 from logs.reader import FlightLog, interp, read_log
+from sitl.missions import mission_from_ne
 
 TEST_IMU_HZ = "50"
 SHORT_POINTS_NE_M = ((0.0, 50.0), (50.0, 50.0), (50.0, 0.0))  # east, north, west legs
@@ -40,7 +40,7 @@ def start_sitl(spawn, run_dir: Path, *args: str, report: bool = False):
     run_dir.mkdir(parents=True, exist_ok=True)
     summary_path = run_dir / "summary.json"
     proc = spawn(
-        [sys.executable, "-m", "gcs.sitl", "run", "--out", str(run_dir / "run"),
+        [sys.executable, "-m", "sitl.cli", "run", "--out", str(run_dir / "run"),
          "--summary-json", str(summary_path), *([] if report else ["--no-report"]), *args]
     )  # fmt: skip
     return proc, summary_path

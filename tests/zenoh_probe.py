@@ -3,7 +3,7 @@
 `pub ENDPOINT` publishes a numbered telemetry event of vehicle "probe"
 (quad/probe/event) every 50 ms; `sub ENDPOINT` prints, every 100 ms, how many it has
 received and how many peers and routers its session is connected to. Both are clients
-(logs.bus mode "client"): they connect to ENDPOINT only and never listen.
+(core.bus mode "client"): they connect to ENDPOINT only and never listen.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import signal
 import sys
 import threading
 
-from logs import bus
+from core import bus
 
 KEY = "quad/probe/**"
 

@@ -419,7 +419,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             #   it was, whatever the field (a hard-iron offset, a magnet nearby);
             # - bias: no gain. A hard-iron offset gives a heading error that changes
             #   with the heading; learnt as gyro bias (measured: 5.8 deg/s of yaw bias
-            #   in 15 s of the closed-loop hover of tests/test_control_flight.py with
+            #   in 15 s of the closed-loop hover of tests/flight/test_control_flight.py with
             #   the raw magnetometer) it tilts the estimate as soon as the body z axis
             #   is not vertical. The bias is learnt at rest (zero-rate update).
             # P is updated for the gain actually used (Joseph form of (5.11)).

@@ -1,0 +1,340 @@
+"""The one adapter between MAVLink's scaled integers and the project's SI units.
+
+Degrees * 1e7 -> degrees, millimetres -> metres, cm/s -> m/s, centidegrees -> degrees,
+millivolts -> volts, COMMAND_INT's x/y (1e-7 degrees in global frames, 1e-4 m in local
+ones), mission items in both encodings (MISSION_ITEM_INT and the legacy float MISSION_ITEM)
+to and from `core.mission.model.MissionItem`. Nothing else in the project scales MAVLink
+values. Enumerations come from pymavlink's generated constants (`mavlink.MAV_*`).
+
+Unknown values use MAVLink's markers: UINT16_MAX for an unknown heading or course, -1 for
+an unknown current or charge, INT32_MAX for "x/y not set".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from core.errors import MissionFileError
+from core.mission.model import FRAME_GLOBAL, NAV_WAYPOINT, Home, MissionItem
+
+INT32_MAX = 2**31 - 1
+UINT16_MAX = 65535
+INT16_MAX = 32767
+
+# Frames whose x/y are latitude/longitude (1e-7 degrees in the *_INT messages).
+GLOBAL_FRAMES = frozenset(
+    {
+        mavlink.MAV_FRAME_GLOBAL,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        mavlink.MAV_FRAME_GLOBAL_INT,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    }
+)
+# Frames whose x/y are metres (1e-4 m in COMMAND_INT and MISSION_ITEM_INT).
+LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9, 12, 20, 21})
+
+
+# -- scalars -------------------------------------------------------------------------
+def deg_to_e7(deg: float) -> int:
+    """Degrees -> int32 degrees * 1e7, clipped; NaN or infinity (an unused field) -> 0."""
+    return clip(round(deg * 1e7), -INT32_MAX, INT32_MAX) if math.isfinite(deg) else 0
+
+
+def e7_to_deg(value: int) -> float:
+    return value / 1e7
+
+
+def mm_to_m(value: int) -> float:
+    return value * 1e-3
+
+
+def cm_to_m(value: int) -> float:
+    """Centimetres -> metres, and cm/s -> m/s."""
+    return value * 0.01
+
+
+def cdeg_to_deg(value: int) -> float | None:
+    """Centidegrees -> degrees; None for UINT16_MAX, MAVLink's "unknown" heading or course."""
+    return None if value == UINT16_MAX else value * 0.01
+
+
+def clip(value: int, lo: int, hi: int) -> int:
+    return lo if value < lo else hi if value > hi else value
+
+
+def scaled_int(value: float, scale: float, lo: int, hi: int, unknown: int) -> int:
+    """round(value * scale) clipped to [lo, hi]; `unknown` for NaN or infinity."""
+    if not math.isfinite(value):
+        return unknown
+    return clip(round(value * scale), lo, hi)
+
+
+def cdeg_0_36000(angle_deg: float) -> int:
+    """An angle as centidegrees 0..35999, UINT16_MAX if unknown."""
+    if not math.isfinite(angle_deg):
+        return UINT16_MAX
+    return round(angle_deg * 100.0) % 36000
+
+
+# -- commands ------------------------------------------------------------------------
+def _xy_from_int(value: int, frame: int) -> float:
+    if value == INT32_MAX:
+        return math.nan  # "not set": e.g. DO_REPOSITION without a new position
+    if frame in GLOBAL_FRAMES:
+        return e7_to_deg(value)
+    if frame in LOCAL_FRAMES:
+        return value * 1e-4
+    return float(value)
+
+
+def command_int_params(msg: mavlink.MAVLink_message) -> tuple[float, ...]:
+    """COMMAND_INT's seven parameters with x/y in degrees (global) or metres (local)."""
+    return (
+        msg.param1,
+        msg.param2,
+        msg.param3,
+        msg.param4,
+        _xy_from_int(msg.x, msg.frame),
+        _xy_from_int(msg.y, msg.frame),
+        msg.z,
+    )
+
+
+# -- mission items -------------------------------------------------------------------
+def item_fields(msg: mavlink.MAVLink_message) -> dict:
+    """MISSION_ITEM_INT or MISSION_ITEM -> keyword arguments of MissionItem (degrees)."""
+    if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT:
+        lat, lon = _xy_from_int(msg.x, msg.frame), _xy_from_int(msg.y, msg.frame)
+    else:
+        lat, lon = float(msg.x), float(msg.y)
+    return dict(
+        seq=msg.seq,
+        frame=msg.frame,
+        command=msg.command,
+        param1=msg.param1,
+        param2=msg.param2,
+        param3=msg.param3,
+        param4=msg.param4,
+        lat_deg=lat,
+        lon_deg=lon,
+        alt_m=float(msg.z),
+        autocontinue=bool(msg.autocontinue),
+        current=bool(msg.current),
+    )
+
+
+def _xy_to_int(value: float, frame: int) -> int:
+    if not math.isfinite(value):
+        return INT32_MAX  # read back as NaN by _xy_from_int
+    if frame in GLOBAL_FRAMES:
+        return deg_to_e7(value)
+    if frame in LOCAL_FRAMES:
+        return clip(round(value * 1e4), -INT32_MAX, INT32_MAX)
+    return clip(round(value), -INT32_MAX, INT32_MAX)
+
+
+def item_message(
+    item: MissionItem, target_system: int, target_component: int, *, legacy: bool
+) -> mavlink.MAVLink_message:
+    """A MissionItem as MISSION_ITEM_INT, or as MISSION_ITEM (float degrees) if `legacy`."""
+    common = (
+        target_system,
+        target_component,
+        item.seq,
+        item.frame,
+        item.command,
+        int(item.current),
+        int(item.autocontinue),
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+    )
+    if legacy:
+        return mavlink.MAVLink_mission_item_message(
+            *common, item.lat_deg, item.lon_deg, item.alt_m, 0
+        )
+    return mavlink.MAVLink_mission_item_int_message(
+        *common,
+        _xy_to_int(item.lat_deg, item.frame),
+        _xy_to_int(item.lon_deg, item.frame),
+        item.alt_m,
+        0,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class WireItem:
+    """The fields of a MISSION_ITEM_INT, positions still scaled."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+
+
+def item_to_wire(item: MissionItem, *, seq: int) -> WireItem:
+    return WireItem(
+        seq=seq,
+        frame=item.frame,
+        command=item.command,
+        current=int(item.current),
+        autocontinue=int(item.autocontinue),
+        param1=item.param1,
+        param2=item.param2,
+        param3=item.param3,
+        param4=item.param4,
+        x=deg_to_e7(item.lat_deg),
+        y=deg_to_e7(item.lon_deg),
+        z=item.alt_m,
+    )
+
+
+def home_to_wire(home: Home | None) -> WireItem:
+    """Seq 0 for an ArduPilot vehicle: home, or zeros for an unknown home."""
+    lat_deg, lon_deg, alt_m = (home.lat_deg, home.lon_deg, home.alt_m) if home else (0, 0, 0)
+    return WireItem(
+        seq=0,
+        frame=FRAME_GLOBAL,
+        command=NAV_WAYPOINT,
+        current=0,
+        autocontinue=1,
+        param1=0.0,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        x=deg_to_e7(lat_deg),
+        y=deg_to_e7(lon_deg),
+        z=float(alt_m),
+    )
+
+
+def wire_from_message(msg) -> WireItem:
+    """A WireItem from a received MISSION_ITEM_INT, or MISSION_ITEM (float degrees)."""
+    if msg.get_type() == "MISSION_ITEM":
+        x, y = deg_to_e7(msg.x), deg_to_e7(msg.y)
+    else:
+        x, y = msg.x, msg.y
+    return WireItem(
+        seq=msg.seq,
+        frame=msg.frame,
+        command=msg.command,
+        current=msg.current,
+        autocontinue=msg.autocontinue,
+        param1=msg.param1,
+        param2=msg.param2,
+        param3=msg.param3,
+        param4=msg.param4,
+        x=x,
+        y=y,
+        z=msg.z,
+    )
+
+
+def home_from_wire(wire: WireItem) -> Home | None:
+    if wire.x == 0 and wire.y == 0:
+        return None
+    try:
+        return Home(lat_deg=e7_to_deg(wire.x), lon_deg=e7_to_deg(wire.y), alt_m=wire.z)
+    except MissionFileError as error:
+        raise MissionFileError(error.reason, path="<vehicle>", field=error.field) from None
+
+
+def item_from_wire(wire: WireItem, *, seq: int) -> MissionItem:
+    """A MissionItem numbered `seq` from a downloaded item (MissionFileError if unusable)."""
+    try:
+        return MissionItem(
+            seq=seq,
+            frame=wire.frame,
+            command=wire.command,
+            param1=wire.param1,
+            param2=wire.param2,
+            param3=wire.param3,
+            param4=wire.param4,
+            lat_deg=e7_to_deg(wire.x),
+            lon_deg=e7_to_deg(wire.y),
+            alt_m=wire.z,
+            autocontinue=bool(wire.autocontinue),
+            current=bool(wire.current),
+        )
+    except MissionFileError as error:
+        raise MissionFileError(
+            f"vehicle item {wire.seq}: {error.reason}", path="<vehicle>", field=error.field
+        ) from None
+
+
+# ------------------------------------------------------------------------- telemetry
+@dataclass(frozen=True, kw_only=True)
+class GlobalPosition:
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    relative_alt_m: float
+    north_m_s: float
+    east_m_s: float
+    down_m_s: float
+    heading_deg: float | None
+
+    @property
+    def ground_speed_m_s(self) -> float:
+        return math.hypot(self.north_m_s, self.east_m_s)
+
+
+def global_position(msg) -> GlobalPosition:
+    """GLOBAL_POSITION_INT: 1e-7 deg, mm, cm/s, cdeg (65535 = unknown heading)."""
+    return GlobalPosition(
+        lat_deg=e7_to_deg(msg.lat),
+        lon_deg=e7_to_deg(msg.lon),
+        alt_msl_m=msg.alt / 1000.0,
+        relative_alt_m=msg.relative_alt / 1000.0,
+        north_m_s=msg.vx / 100.0,
+        east_m_s=msg.vy / 100.0,
+        down_m_s=msg.vz / 100.0,
+        heading_deg=None if msg.hdg == 65535 else msg.hdg / 100.0,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class GpsFix:
+    fix_type: int
+    satellites: int | None
+    eph_m: float | None
+
+
+def gps_fix(msg) -> GpsFix:
+    """GPS_RAW_INT: eph in cm (UINT16_MAX unknown), satellites 255 unknown."""
+    return GpsFix(
+        fix_type=msg.fix_type,
+        satellites=None if msg.satellites_visible == 255 else msg.satellites_visible,
+        eph_m=None if msg.eph == 65535 else msg.eph / 100.0,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Battery:
+    voltage_v: float | None
+    current_a: float | None
+    remaining_pct: int | None
+
+
+def battery(msg) -> Battery:
+    """BATTERY_STATUS: cell voltages in mV (UINT16_MAX unused), current in cA (-1 unknown)."""
+    cells_mv = [v for v in msg.voltages if v != 65535]
+    return Battery(
+        voltage_v=sum(cells_mv) / 1000.0 if cells_mv else None,
+        current_a=None if msg.current_battery == -1 else msg.current_battery / 100.0,
+        remaining_pct=None if msg.battery_remaining == -1 else msg.battery_remaining,
+    )

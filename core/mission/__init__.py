@@ -1,0 +1,1 @@
+"""Missions: the item model, mission files, the checks, the summary and the NED plan."""

@@ -1,0 +1,174 @@
+"""Missions on the vehicle: validation of uploaded items and the plan in NED metres.
+
+Items are kept as received (MAVLink seq 0..n-1), so a download returns exactly what was
+uploaded. Each item is checked with the ground station's own item model
+(`core.mission.model.MissionItem`: commands, frames, NaN, latitude and longitude ranges),
+then against the vehicle's limits (count, altitude ceiling, geofence radius about home).
+
+Item 0 (documented in the README): by ArduPilot convention a QGC WPL file's seq 0, which
+MAVProxy uploads, is home. The companion treats item 0 as home, and does not fly it, when
+it is a NAV_WAYPOINT in an absolute-altitude frame (GLOBAL or GLOBAL_INT), which is how
+those files write home; anything else at seq 0 (MAVSDK sends its first waypoint there, in
+GLOBAL_RELATIVE_ALT_INT) is flown.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from core.errors import MissionFileError
+from core.geodesy import distance_bearing, geodetic2ned
+from core.mission.model import (
+    ABSOLUTE_ALT_FRAMES,
+    DO_CHANGE_SPEED,
+    NAV_LAND,
+    NAV_LOITER_TIME,
+    NAV_RETURN_TO_LAUNCH,
+    NAV_TAKEOFF,
+    NAV_WAYPOINT,
+    MissionItem,
+)
+
+__all__ = ["MissionItem", "MissionLimits", "PlanStep", "build_plan", "check_items", "home_item"]
+
+# MAV_MISSION_RESULT
+MISSION_ACCEPTED = 0
+MISSION_ERROR = 1
+MISSION_UNSUPPORTED_FRAME = 2
+MISSION_UNSUPPORTED = 3
+MISSION_NO_SPACE = 4
+MISSION_INVALID_PARAM = {"param1": 6, "param2": 7, "param3": 8, "param4": 9}
+MISSION_INVALID_PARAM5_X = 10
+MISSION_INVALID_PARAM6_Y = 11
+MISSION_INVALID_PARAM7 = 12
+MISSION_INVALID_SEQUENCE = 13
+MISSION_DENIED = 14
+MISSION_OPERATION_CANCELLED = 15
+
+_FIELD_RESULT = {
+    "lat_deg": MISSION_INVALID_PARAM5_X,
+    "lon_deg": MISSION_INVALID_PARAM6_Y,
+    "alt_m": MISSION_INVALID_PARAM7,
+    "frame": MISSION_UNSUPPORTED_FRAME,
+    "command": MISSION_UNSUPPORTED,
+    "seq": MISSION_INVALID_SEQUENCE,
+    **MISSION_INVALID_PARAM,
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionLimits:
+    max_items: int = 500
+    ceiling_m: float = 120.0  # above home
+    fence_radius_m: float = 2000.0  # about home
+
+
+def home_item(items: list[MissionItem]) -> MissionItem | None:
+    """Item 0 if it is home by the rule in the module docstring."""
+    if items and items[0].command == NAV_WAYPOINT and items[0].frame in ABSOLUTE_ALT_FRAMES:
+        return items[0]
+    return None
+
+
+def make_item(**fields) -> tuple[MissionItem | None, int, str]:
+    """Build one item from wire fields: (item, MAV_MISSION_RESULT, reason)."""
+    try:
+        return MissionItem(**fields), MISSION_ACCEPTED, ""
+    except MissionFileError as exc:
+        return None, _FIELD_RESULT.get(exc.field or "", MISSION_ERROR), str(exc)
+    except (TypeError, ValueError) as exc:
+        return None, MISSION_ERROR, str(exc)
+
+
+def check_items(
+    items: list[MissionItem],
+    limits: MissionLimits,
+    home: tuple[float, float, float] | None,
+) -> tuple[int, str]:
+    """(MAV_MISSION_RESULT, reason) for a whole mission against the vehicle's limits."""
+    if len(items) > limits.max_items:
+        return MISSION_NO_SPACE, f"{len(items)} items, the limit is {limits.max_items}"
+    if [it.seq for it in items] != list(range(len(items))):
+        return MISSION_INVALID_SEQUENCE, "items are not numbered 0..n-1 in order"
+    skip = home_item(items)
+    for it in items:
+        if it is skip or not it.has_position or it.at_current_position:
+            continue
+        if home is not None:
+            rel_alt = it.alt_m if it.relative_alt else it.alt_m - home[2]
+            if rel_alt > limits.ceiling_m:
+                return MISSION_INVALID_PARAM7, (
+                    f"item {it.seq}: altitude {rel_alt:.1f} m above home is over the "
+                    f"ceiling of {limits.ceiling_m:.0f} m"
+                )
+            dist, _ = distance_bearing(home[0], home[1], it.lat_deg, it.lon_deg)
+            if dist > limits.fence_radius_m:
+                return MISSION_INVALID_PARAM5_X, (
+                    f"item {it.seq}: {dist:.0f} m from home is beyond the geofence radius "
+                    f"of {limits.fence_radius_m:.0f} m"
+                )
+        elif it.relative_alt and it.alt_m > limits.ceiling_m:
+            return MISSION_INVALID_PARAM7, (
+                f"item {it.seq}: altitude {it.alt_m:.1f} m is over the ceiling "
+                f"of {limits.ceiling_m:.0f} m"
+            )
+    return MISSION_ACCEPTED, ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanStep:
+    """One thing to do, in NED metres about home. `seq` is the mission item's."""
+
+    seq: int
+    kind: str  # "takeoff", "waypoint", "loiter", "land", "rtl", "speed"
+    target_ned_m: tuple[float, float, float] | None = None  # None: where the vehicle is
+    hold_s: float = 0.0
+    radius_m: float = 1.0
+    speed_mps: float | None = None
+    yaw_deg: float | None = None  # None: keep the yaw behaviour
+
+
+def _target(
+    it: MissionItem, home: tuple[float, float, float], here_ned_m: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    alt_msl = it.alt_m + home[2] if it.relative_alt else it.alt_m
+    if it.at_current_position:
+        return (here_ned_m[0], here_ned_m[1], home[2] - alt_msl)
+    n, e, d = geodetic2ned(it.lat_deg, it.lon_deg, alt_msl, *home)
+    return (float(n), float(e), float(d))
+
+
+def build_plan(
+    items: list[MissionItem],
+    home: tuple[float, float, float],
+    here_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    *,
+    default_radius_m: float = 1.0,
+) -> list[PlanStep]:
+    """The mission as NED steps. Lat/lon become NED through the geodesy about home."""
+    steps: list[PlanStep] = []
+    skip = home_item(items)
+    for it in items:
+        if it is skip:
+            continue
+        yaw = None if math.isnan(it.param4) else it.param4
+        if it.command == NAV_TAKEOFF:
+            steps.append(PlanStep(seq=it.seq, kind="takeoff",
+                                  target_ned_m=_target(it, home, here_ned_m)))  # fmt: skip
+        elif it.command == NAV_WAYPOINT:
+            radius = it.param2 if it.param2 > 0 else default_radius_m
+            steps.append(PlanStep(seq=it.seq, kind="waypoint", target_ned_m=_target(
+                it, home, here_ned_m), hold_s=it.param1, radius_m=radius, yaw_deg=yaw))  # fmt: skip
+        elif it.command == NAV_LOITER_TIME:
+            steps.append(PlanStep(seq=it.seq, kind="loiter", target_ned_m=_target(
+                it, home, here_ned_m), hold_s=it.param1, radius_m=default_radius_m))  # fmt: skip
+        elif it.command == NAV_LAND:
+            target = None if it.at_current_position else _target(it, home, here_ned_m)
+            steps.append(PlanStep(seq=it.seq, kind="land", target_ned_m=target))
+        elif it.command == NAV_RETURN_TO_LAUNCH:
+            steps.append(PlanStep(seq=it.seq, kind="rtl"))
+        elif it.command == DO_CHANGE_SPEED:
+            speed = it.param2 if it.param2 > 0 else None
+            steps.append(PlanStep(seq=it.seq, kind="speed", speed_mps=speed))
+    return steps

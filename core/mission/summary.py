@@ -1,0 +1,198 @@
+"""The flight a mission describes: each waypoint's offset from home, each leg, the totals.
+
+The walk starts on the ground at the reference point (the home, when there is one) or at
+the first item that has a position (when there is no home). NAV items at latitude and
+longitude 0 stay where the vehicle is; NAV_LAND ends on the ground (altitude above home
+0, whatever its altitude field says); NAV_RETURN_TO_LAUNCH flies back to the reference
+and lands; DO_CHANGE_SPEED (param2 > 0) sets the speed of the legs after it, -2 goes
+back to the planned speed. A leg's time is its straight-line 3-D length at the speed in
+force, plus the hold (NAV_WAYPOINT param1) or loiter time (NAV_LOITER_TIME param1) at
+its end. Horizontal distances and bearings are geodesics on WGS-84
+(`core.geodesy.distance_bearing`); offsets are local NED about the reference
+(`core.geodesy.geodetic2ned`). Altitudes above mean sea level are used as if they
+were heights above the ellipsoid: the geoid offset is common to every point of a
+mission and cancels in the offsets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from core.errors import MissionFileError
+from core.geodesy import distance_bearing, geodetic2ned
+from core.mission.model import (
+    ABSOLUTE_ALT_FRAMES,
+    DO_CHANGE_SPEED,
+    NAV_LAND,
+    NAV_LOITER_TIME,
+    NAV_RETURN_TO_LAUNCH,
+    NAV_WAYPOINT,
+    Home,
+    Mission,
+    MissionItem,
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reference:
+    """The point offsets are measured from; `source` is "home" or "first item"."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    source: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaypointRow:
+    seq: int
+    command: str
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    alt_above_home_m: float
+    north_m: float
+    east_m: float
+    down_m: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Leg:
+    from_seq: int
+    to_seq: int
+    distance_m: float
+    bearing_deg: float
+    climb_m: float
+    speed_m_s: float
+    duration_s: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionSummary:
+    reference: Reference
+    waypoints: tuple[WaypointRow, ...]
+    legs: tuple[Leg, ...]
+    speed_m_s: float
+    total_distance_m: float
+    total_duration_s: float
+
+
+def reference_of(mission: Mission, home: Home | None = None) -> Reference:
+    """The given home, else the mission's home, else its first item with a position."""
+    chosen = home if home is not None else mission.home
+    if chosen is not None:
+        return Reference(
+            lat_deg=chosen.lat_deg,
+            lon_deg=chosen.lon_deg,
+            alt_msl_m=chosen.alt_m,
+            source="home",
+        )
+    for item in mission.items:
+        if item.has_position and not item.at_current_position:
+            alt_msl_m = item.alt_m if item.frame in ABSOLUTE_ALT_FRAMES else 0.0
+            return Reference(
+                lat_deg=item.lat_deg,
+                lon_deg=item.lon_deg,
+                alt_msl_m=alt_msl_m,
+                source="first item",
+            )
+    raise MissionFileError(
+        "the mission has no home and no item with a position to measure from",
+        path=mission.path,
+        field="home",
+    )
+
+
+def alt_above_home_m(item: MissionItem, reference: Reference) -> float:
+    """The item's altitude above the reference, whatever its frame."""
+    if item.frame in ABSOLUTE_ALT_FRAMES:
+        return item.alt_m - reference.alt_msl_m
+    return item.alt_m
+
+
+def summarize(mission: Mission, *, speed_m_s: float, home: Home | None = None) -> MissionSummary:
+    if not (math.isfinite(speed_m_s) and speed_m_s > 0):
+        raise ValueError(f"speed_m_s must be a positive number, got {speed_m_s!r}")
+    reference = reference_of(mission, home)
+    rows: list[WaypointRow] = []
+    legs: list[Leg] = []
+    # Where the vehicle is: (lat, lon, alt above reference, seq of the item that put it there).
+    position: tuple[float, float, float, int] | None = None
+    if reference.source == "home":
+        position = (reference.lat_deg, reference.lon_deg, 0.0, 0)
+    speed = speed_m_s
+    for item in mission.items:
+        if item.command == DO_CHANGE_SPEED:
+            if item.param2 > 0:
+                speed = item.param2
+            elif item.param2 == -2:
+                speed = speed_m_s
+            continue
+        if item.command == NAV_RETURN_TO_LAUNCH:
+            target = (reference.lat_deg, reference.lon_deg, 0.0)
+            hold_s = 0.0
+        elif item.has_position:
+            if item.at_current_position:
+                base = position if position is not None else (reference.lat_deg, reference.lon_deg)
+                lat_deg, lon_deg = base[0], base[1]
+            else:
+                lat_deg, lon_deg = item.lat_deg, item.lon_deg
+            alt_m = 0.0 if item.command == NAV_LAND else alt_above_home_m(item, reference)
+            target = (lat_deg, lon_deg, alt_m)
+            hold_s = item.param1 if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0.0
+        else:
+            continue
+        north_m, east_m, down_m = geodetic2ned(
+            target[0],
+            target[1],
+            reference.alt_msl_m + target[2],
+            reference.lat_deg,
+            reference.lon_deg,
+            reference.alt_msl_m,
+        )
+        rows.append(
+            WaypointRow(
+                seq=item.seq,
+                command=item.command_name,
+                lat_deg=target[0],
+                lon_deg=target[1],
+                alt_m=item.alt_m,
+                alt_above_home_m=target[2],
+                north_m=north_m,
+                east_m=east_m,
+                down_m=down_m,
+            )
+        )
+        if position is not None:
+            legs.append(_leg(position, target, item.seq, speed, hold_s))
+        position = (target[0], target[1], target[2], item.seq)
+    total_distance_m = math.fsum(leg.distance_m for leg in legs)
+    total_duration_s = math.fsum(leg.duration_s for leg in legs)
+    return MissionSummary(
+        reference=reference,
+        waypoints=tuple(rows),
+        legs=tuple(legs),
+        speed_m_s=speed_m_s,
+        total_distance_m=total_distance_m,
+        total_duration_s=total_duration_s,
+    )
+
+
+def _leg(start, target, to_seq: int, speed_m_s: float, hold_s: float) -> Leg:
+    try:
+        distance_m, bearing_deg = distance_bearing(start[0], start[1], target[0], target[1])
+    except ValueError:
+        # Vincenty does not converge for nearly antipodal points: half the Earth away.
+        distance_m, bearing_deg = math.pi * 6371008.8, math.nan
+    climb_m = target[2] - start[2]
+    duration_s = math.hypot(distance_m, climb_m) / speed_m_s + hold_s
+    return Leg(
+        from_seq=start[3],
+        to_seq=to_seq,
+        distance_m=distance_m,
+        bearing_deg=bearing_deg,
+        climb_m=climb_m,
+        speed_m_s=speed_m_s,
+        duration_s=duration_s,
+    )
