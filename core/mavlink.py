@@ -36,7 +36,18 @@ GLOBAL_FRAMES = frozenset(
     }
 )
 # Frames whose x/y are metres (1e-4 m in COMMAND_INT and MISSION_ITEM_INT).
-LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9, 12, 20, 21})
+LOCAL_FRAMES = frozenset(
+    {
+        mavlink.MAV_FRAME_LOCAL_NED,
+        mavlink.MAV_FRAME_LOCAL_ENU,
+        mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
+        mavlink.MAV_FRAME_BODY_NED,
+        mavlink.MAV_FRAME_BODY_OFFSET_NED,
+        mavlink.MAV_FRAME_BODY_FRD,
+        mavlink.MAV_FRAME_LOCAL_FRD,
+        mavlink.MAV_FRAME_LOCAL_FLU,
+    }
+)
 
 
 # -- scalars -------------------------------------------------------------------------
