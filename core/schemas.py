@@ -129,6 +129,9 @@ _MAVLINK_SEVERITIES = (
     "debug",
 )
 
+REFERENCE_KINDS = ("autopilot estimate", "ground truth")
+_REFERENCE_KINDS = REFERENCE_KINDS
+
 _TOPICS = (
     TopicSchema(
         topic="sensors/imu",
@@ -163,6 +166,14 @@ _TOPICS = (
             _num("eph_m", "m", "horizontal position accuracy, 1 sigma", minimum=0),
             _num("epv_m", "m", "vertical position accuracy, 1 sigma", minimum=0),
             Field("satellites_visible", "integer", "", "satellites used", minimum=0),
+            # added without a new version: optional, so every older message stays valid
+            _num(
+                "speed_acc_mps",
+                "m/s",
+                "speed accuracy, 1 sigma (imported logs)",
+                required=False,
+                nullable=True,
+            ),  # fmt: skip
         ),
     ),
     TopicSchema(
@@ -246,6 +257,43 @@ _TOPICS = (
                 length=None,
                 nullable=True,
             ),
+        ),
+    ),
+    TopicSchema(
+        topic="reference/attitude",
+        name="quad.reference.attitude",
+        version=1,
+        publisher="quad-logs convert",
+        description="An imported log's reference attitude: the autopilot's own estimate or "
+        "a ground truth, as ``kind`` says",
+        fields=(
+            Field("kind", "string", "", "what the reference is", enum=_REFERENCE_KINDS),
+            Field("source", "string", "", "where it comes from, e.g. PX4 vehicle_attitude"),
+            _vec("quat_wxyz", "", "attitude quaternion, rotates body FRD into NED", length=4),
+            _vec("euler_deg", "deg", "roll, pitch, yaw (report 3.12)"),
+        ),
+    ),
+    TopicSchema(
+        topic="reference/position",
+        name="quad.reference.position",
+        version=1,
+        publisher="quad-logs convert",
+        description="An imported log's reference position: the autopilot's own estimate or "
+        "a ground truth, as ``kind`` says",
+        fields=(
+            Field("kind", "string", "", "what the reference is", enum=_REFERENCE_KINDS),
+            Field("source", "string", "", "where it comes from, e.g. RTK receiver"),
+            _vec("pos_ned_m", "m", "position, NED about the reference's own origin"),
+            _vec("vel_ned_mps", "m/s", "velocity, NED", nullable=True),
+            _num(
+                "lat_deg", "deg", "geodetic latitude, WGS-84; null if not known", nullable=True
+            ),  # fmt: skip
+            _num(
+                "lon_deg", "deg", "geodetic longitude, WGS-84; null if not known", nullable=True
+            ),  # fmt: skip
+            _num(
+                "alt_msl_m", "m", "altitude above mean sea level; null if not known", nullable=True
+            ),  # fmt: skip
         ),
     ),
     TopicSchema(

@@ -45,9 +45,26 @@ def add_commands(sub) -> None:
     export.add_argument("--csv", type=Path, metavar="OUT", help="default: standard output")
     _partial(export)
 
-    convert = sub.add_parser("convert", help="a MAVProxy/QGC .tlog to MCAP")
-    convert.add_argument("tlog", type=Path)
+    convert = sub.add_parser(
+        "convert",
+        help="a PX4 ULog, ArduPilot .bin, MAVLink .tlog or dataset folder to MCAP",
+        description="Convert a log to MCAP with the recorder's topics; the input is "
+        "recognised by its content: PX4 ULog, ArduPilot DataFlash .bin, MAVLink .tlog, a "
+        "qdr trajectory folder (IMU_1.csv + GT.csv) or a EuRoC MAV folder (docs/REVIEW.md).",
+    )
+    convert.add_argument("source", type=Path, metavar="IN")
     convert.add_argument("out", type=Path, metavar="OUT.mcap")
+    convert.add_argument(
+        "--imu-rotation",
+        metavar="ROLL,PITCH,YAW",
+        help="dataset folders: the IMU's mounting, sensor -> body FRD, degrees (qdr default "
+        "179.8,-1.4,-1.0; EuRoC default: levelled from the first second at rest)",
+    )
+    convert.add_argument(
+        "--partial",
+        action="store_true",
+        help="convert a truncated file as far as it reads (default: refuse it)",
+    )
 
     replay = sub.add_parser("replay", help="re-run an attitude estimator on the recorded IMU")
     replay.add_argument("file", type=Path)
@@ -149,14 +166,27 @@ def _short(key: str) -> str:
     return topic_of_channel(key)[1]
 
 
+def _rotation(text: str | None) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise ValueError(f"--imu-rotation {text!r} is not ROLL,PITCH,YAW in degrees")
+    return values
+
+
 def _convert(args: argparse.Namespace) -> int:
-    from logs.tlog import convert_tlog
+    from logs.importing import convert
 
     with Progress("convert") as progress:
-        result = convert_tlog(args.tlog, args.out, progress=progress.update)
+        result = convert(args.source, args.out, partial=args.partial,
+                         imu_rotation_deg=_rotation(args.imu_rotation),
+                         progress=progress.update)  # fmt: skip
     topics = ", ".join(f"{k} {v}" for k, v in sorted(result.topics.items()))
-    skipped = f", skipped {result.skipped_bytes} bytes" if result.skipped_bytes else ""
-    print(f"wrote {result.output}: {result.frames} frames{skipped} ({topics})")
+    print(f"wrote {result.output} from {result.kind}: {'; '.join(result.notes)} ({topics})")
     return EXIT_OK
 
 

@@ -78,6 +78,12 @@ def synthetic_payload(topic: str, t_s: float) -> dict[str, Any]:
             "position_valid": True,
             "innovation": [0.1, -0.2, 0.05, 0.0, 0.01, 0.0],
         }
+    if topic == "reference/attitude":
+        return {"kind": "autopilot estimate", "source": "synthetic", "quat_wxyz": quat,
+                "euler_deg": euler}  # fmt: skip
+    if topic == "reference/position":
+        return {"kind": "ground truth", "source": "synthetic", "pos_ned_m": [north, east, down],
+                "vel_ned_mps": vel, "lat_deg": lat, "lon_deg": lon, "alt_msl_m": alt}  # fmt: skip
     if topic == "setpoint":
         return {
             "pos_ned_m": [north, east, down],

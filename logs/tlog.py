@@ -32,10 +32,16 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
-from core import bus, schemas
-from core.errors import LogFileError, StorageError
+from core import bus
+from core.errors import LogFileError
 from core.geodesy import geodetic2ned, speed_course2ned
-from logs.flight_file import FlightFile, SchemaSpec
+from logs.importing import (
+    AUTOPILOT,
+    attitude_reference,
+    imu_payload,
+    isa_altitude_m,
+    position_reference,
+)
 
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -249,67 +255,156 @@ class _Mapper:
         return None
 
 
-def convert_tlog(source: Path, output: Path, *, progress=None) -> ConvertResult:
-    """Write the MCAP ``output`` from the tlog ``source`` (see the module docstring).
-    LogFileError for a file that is not a tlog; ValueError if ``output`` exists."""
-    source, output = Path(source), Path(output)
-    if output.exists():
-        raise ValueError(f"{output} exists; remove it or choose another output")
+IMU_MESSAGES = ("HIGHRES_IMU", "SCALED_IMU", "RAW_IMU", "SCALED_IMU2", "SCALED_IMU3")
+_MG_TO_MPS2 = 9.80665e-3  # SCALED_IMU/RAW_IMU acceleration: milli-g
+_BOOT_LIMIT_US = 10**15  # a time_usec below this counts from boot, above it is Unix time
+
+
+def _boot_us(m) -> int | None:
+    """The vehicle's own time of a message (microseconds since boot), where it has one."""
+    if hasattr(m, "time_usec"):
+        return int(m.time_usec) if 0 < m.time_usec < _BOOT_LIMIT_US else None
+    if hasattr(m, "time_boot_ms"):
+        return int(m.time_boot_ms) * 1000
+    return None
+
+
+def _imu(m) -> dict | None:
+    """An IMU message as sensors/imu: SI units, body FRD (MAVLink's body frame)."""
+    kind = m.get_type()
+    if kind == "HIGHRES_IMU":  # m/s^2, rad/s, gauss
+        mag = (m.xmag, m.ymag, m.zmag)
+        return imu_payload((m.xgyro, m.ygyro, m.zgyro), (m.xacc, m.yacc, m.zacc),
+                           mag if any(mag) else None)  # fmt: skip
+    # RAW_IMU as ArduPilot sends it and SCALED_IMU*: mG, mrad/s, mgauss
+    mag = (m.xmag * 1e-3, m.ymag * 1e-3, m.zmag * 1e-3)
+    return imu_payload(
+        (m.xgyro * 1e-3, m.ygyro * 1e-3, m.zgyro * 1e-3),
+        (m.xacc * _MG_TO_MPS2, m.yacc * _MG_TO_MPS2, m.zacc * _MG_TO_MPS2),
+        mag if any(mag) else None,
+    )
+
+
+def _reference(m, home) -> tuple[str, dict] | None:
+    """The autopilot's estimate as the reference (ATTITUDE*, *_POSITION_*)."""
+    kind = m.get_type()
+    if kind == "ATTITUDE_QUATERNION":
+        return "reference/attitude", attitude_reference(
+            AUTOPILOT, "MAVLink ATTITUDE_QUATERNION", (m.q1, m.q2, m.q3, m.q4)
+        )
+    if kind == "ATTITUDE":
+        q = _quat_wxyz(float(m.roll), float(m.pitch), float(m.yaw))
+        return "reference/attitude", attitude_reference(AUTOPILOT, "MAVLink ATTITUDE", q)
+    if kind == "LOCAL_POSITION_NED":
+        return "reference/position", position_reference(
+            AUTOPILOT, "MAVLink LOCAL_POSITION_NED", (m.x, m.y, m.z), (m.vx, m.vy, m.vz)
+        )
+    if kind == "GLOBAL_POSITION_INT" and home is not None and (m.lat or m.lon):
+        lla = (m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3)
+        return "reference/position", position_reference(
+            AUTOPILOT, "MAVLink GLOBAL_POSITION_INT", geodetic2ned(*lla, *home),
+            (m.vx * 0.01, m.vy * 0.01, m.vz * 0.01), lla)  # fmt: skip
+    if kind == "SCALED_PRESSURE":  # hPa, cdegC
+        return "sensors/baro", {"pressure_hpa": float(m.press_abs),
+                                "pressure_alt_m": isa_altitude_m(float(m.press_abs)),
+                                "temperature_degc": m.temperature * 0.01}  # fmt: skip
+    return None
+
+
+def _choices(records: list[TlogRecord], sysid: int | None) -> tuple[str | None, str | None]:
+    """The IMU message (the most frequent of IMU_MESSAGES) and the reference position
+    message (LOCAL_POSITION_NED if the log has it) of the vehicle."""
+    counts: dict[str, int] = {}
+    for r in records:
+        if r.message.get_srcSystem() == sysid:
+            counts[r.message.get_type()] = counts.get(r.message.get_type(), 0) + 1
+    imus = [k for k in IMU_MESSAGES if counts.get(k)]
+    imu = max(imus, key=lambda k: counts[k]) if imus else None
+    pos = "LOCAL_POSITION_NED" if counts.get("LOCAL_POSITION_NED") else "GLOBAL_POSITION_INT"
+    return imu, pos
+
+
+def import_tlog(source: Path, writer, *, partial: bool = False, progress=None) -> None:
+    """Write the tlog ``source`` through ``writer`` (logs.importing.ImportWriter).
+
+    Raw frames, estimate/*, sensors/gps, mode and event keep the tlog's timestamps (as
+    before); the IMU (the most frequent of HIGHRES_IMU, SCALED_IMU*, RAW_IMU), the
+    barometer (SCALED_PRESSURE) and the reference (ATTITUDE_QUATERNION or ATTITUDE,
+    LOCAL_POSITION_NED or GLOBAL_POSITION_INT) are stamped with the vehicle's own time
+    (time_usec / time_boot_ms) put onto the tlog's clock by one constant offset, the
+    smallest tlog-minus-vehicle difference (the least delayed frame), so the sample
+    intervals are the vehicle's, not the radio link's."""
+    del partial  # a tlog is read as far as it parses (damaged records are skipped)
     records, skipped = read_tlog(source)
     vehicle = _vehicle(records)
     sysid = vehicle[0] if vehicle else None
-    vehicle_id = str(sysid) if sysid is not None else "tlog"
+    writer.vehicle_id = str(sysid) if sysid is not None else "tlog"
     home = _home(records, sysid) if sysid is not None else None
-    specs = {
-        t.topic: SchemaSpec(name=t.schema_id, data=t.json_schema_bytes())
-        for t in schemas.TOPICS.values()
-    }
-    counts: dict[str, int] = {}
-    try:
-        output.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise StorageError(output, error) from error
-    flight = FlightFile(path=output, vehicle_id=vehicle_id)
-    try:
-        flight.add_metadata(
-            "tlog",
-            {"source": source.name, "frames": len(records), "skipped_bytes": skipped,
-             "vehicle_system_id": sysid, "home": home},
-        )  # fmt: skip
-        mapper = _Mapper(home)
+    imu_kind, pos_kind = _choices(records, sysid)
+    att_kind = (
+        "ATTITUDE_QUATERNION"
+        if any(r.message.get_type() == "ATTITUDE_QUATERNION" for r in records)
+        else "ATTITUDE"
+    )
+    offsets = [r.time_us - b for r in records if r.message.get_srcSystem() == sysid
+               and (b := _boot_us(r.message)) is not None]  # fmt: skip
+    offset_us = min(offsets) if offsets else 0
+    writer.result.skipped_bytes = skipped
+    writer.result.notes.append(f"{len(records)} frames" + (f", skipped {skipped} bytes"
+                                                           if skipped else ""))  # fmt: skip
+    writer.meta(records[0].time_us, {"tlog": source.name, "vehicle_system_id": sysid},
+                source="tlog")  # fmt: skip
+    writer.file.add_metadata(
+        "tlog",
+        {"source": source.name, "frames": len(records), "skipped_bytes": skipped,
+         "vehicle_system_id": sysid, "home": home, "imu": imu_kind,
+         "vehicle_clock_offset_us": offset_us},
+    )  # fmt: skip
+    mapper = _Mapper(home)
+    step = max(1, len(records) // 100)
+    last_imu_us = -1
+    for i, r in enumerate(records):
+        m = r.message
+        own = sysid is not None and m.get_srcSystem() == sysid
+        writer.write("mavlink", r.time_us, bus.mavlink_frame_payload(
+            frame=r.frame, direction="rx" if own else "tx", link=f"tlog:{source.name}",
+            msg_name=m.get_type()))  # fmt: skip
+        if own:
+            mapped = mapper(m)
+            if mapped is not None:
+                writer.write(mapped[0], r.time_us, mapped[1])
+            kind = m.get_type()
+            boot = _boot_us(m)
+            t_us = r.time_us if boot is None else boot + offset_us
+            if kind == imu_kind and t_us > last_imu_us:
+                last_imu_us = t_us
+                writer.write("sensors/imu", t_us, _imu(m))
+            elif kind in (att_kind, pos_kind, "SCALED_PRESSURE"):
+                ref = _reference(m, home)
+                if ref is not None:
+                    writer.write(ref[0], t_us, ref[1])
+        if progress is not None and i % step == 0:
+            progress(i, len(records))
 
-        def write(topic: str, time_us: int, payload: dict) -> None:
-            key = f"{bus.KEY_PREFIX}/{vehicle_id}/{topic}"
-            spec = specs[topic]
-            data = bus.encode_message(spec.name, time_us, payload)
-            flight.write(key, spec, data, time_us * 1000)
-            counts[topic] = counts.get(topic, 0) + 1
 
-        write("meta", records[0].time_us, {
-            "source": "tlog", "software_version": "quad-logs convert",
-            "parameters": {"tlog": source.name, "vehicle_system_id": sysid},
-        })  # fmt: skip
-        step = max(1, len(records) // 100)
-        for i, r in enumerate(records):
-            m = r.message
-            own = sysid is not None and m.get_srcSystem() == sysid
-            write("mavlink", r.time_us, bus.mavlink_frame_payload(
-                frame=r.frame, direction="rx" if own else "tx", link=f"tlog:{source.name}",
-                msg_name=m.get_type()))  # fmt: skip
-            if own:
-                mapped = mapper(m)
-                if mapped is not None:
-                    write(mapped[0], r.time_us, mapped[1])
-            if progress is not None and i % step == 0:
-                progress(i, len(records))
-    finally:
-        flight.close()
+def convert_tlog(source: Path, output: Path, *, progress=None) -> ConvertResult:
+    """Write the MCAP ``output`` from the tlog ``source`` (see the module docstring).
+    LogFileError for a file that is not a tlog; ValueError if ``output`` exists."""
+    from logs.importing import ImportWriter
+
+    writer = ImportWriter(output, source=source, kind="tlog")
+    try:
+        import_tlog(Path(source), writer, progress=progress)
+        result = writer.commit()
+    except BaseException:
+        writer.abandon()
+        raise
     return ConvertResult(
-        output=output,
-        frames=len(records),
-        skipped_bytes=skipped,
-        vehicle_system_id=sysid,
-        topics=counts,
+        output=result.output,
+        frames=result.topics.get("mavlink", 0),
+        skipped_bytes=result.skipped_bytes,
+        vehicle_system_id=int(writer.vehicle_id) if writer.vehicle_id.isdigit() else None,
+        topics=result.topics,
     )
 
 

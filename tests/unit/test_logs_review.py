@@ -333,7 +333,7 @@ def test_bad_files_get_one_line_and_a_nonzero_exit(known, tmp_path, capsys):
         (["report", no_messages], 1, "no messages"),
         (["export", known[0], "--topic", "sensors/nope"], 2, "no topic 'sensors/nope'"),
         (["replay", known[0], "--estimator", "cf1"], 2, "no topic 'sensors/imu'"),
-        (["convert", text, tmp_path / "x.mcap"], 1, "not a telemetry log"),
+        (["convert", text, tmp_path / "x.mcap"], 1, "not a log this tool reads"),
         (["report", known[0], "--mission", text], 2, "notes.txt"),
     ]
     for args, expected_code, words in cases:
