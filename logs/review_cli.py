@@ -66,9 +66,20 @@ def add_commands(sub) -> None:
         help="convert a truncated file as far as it reads (default: refuse it)",
     )
 
-    replay = sub.add_parser("replay", help="re-run an attitude estimator on the recorded IMU")
+    replay = sub.add_parser(
+        "replay",
+        help="re-run the companion's estimation on the log's sensors",
+        description="On an imported log (quad-logs convert: it has reference/attitude): the "
+        "companion's gyro calibration, attitude estimator and GPS/INS filter over the "
+        "sensors, against the log's reference. On our own flight logs: the estimator alone "
+        "on sensors/imu against the recorded estimate and truth (docs/REVIEW.md).",
+    )
     replay.add_argument("file", type=Path)
-    replay.add_argument("--estimator", required=True, metavar="NAME")
+    replay.add_argument("--estimator", metavar="NAME",
+                        help="attitude estimator (default: the companion's default)")  # fmt: skip
+    replay.add_argument("--gps-profile", metavar="NAME",
+                        help="imported logs: the GPS filter's profile (default: the "
+                        "companion's)")  # fmt: skip
     replay.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="estimator parameter (repeatable): --param tau_s=0.6")  # fmt: skip
     replay.add_argument("--report-defaults", action="store_true",
@@ -205,15 +216,28 @@ def _params(pairs: list[str]) -> dict:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from logs import replay_real
     from logs.reader import read_log
     from logs.replay import check_estimator, format_replay, replay
 
     params = _params(args.param)
+    args.estimator = args.estimator or replay_real.DEFAULT_ESTIMATOR  # the companion's
     check_estimator(args.estimator, params)
+    topics = {"sensors/imu", "estimate/attitude", "truth", "meta", *replay_real.TOPICS}
     with Progress("replay") as progress:
         progress.stage("reading")
-        log = read_log(args.file, topics=["sensors/imu", "estimate/attitude", "truth", "meta"],
-                       partial=args.partial, progress=progress.update)  # fmt: skip
+        log = read_log(args.file, topics=topics, partial=args.partial,
+                       progress=progress.update)  # fmt: skip
+        if log.has("reference/attitude"):
+            if params or args.report_defaults:
+                raise ValueError("--param and --report-defaults apply to our own flight logs; "
+                                 "an imported log replays the companion's settings")  # fmt: skip
+            progress.stage(f"running the companion's estimation ({args.estimator})")
+            real = replay_real.replay_real(log, args.estimator, args.gps_profile,
+                                           progress=progress.update)  # fmt: skip
+            print(json.dumps(real.as_dict(), indent=2) if args.json
+                  else replay_real.format_real(real))  # fmt: skip
+            return EXIT_OK
         progress.stage(f"running {args.estimator}")
         result = replay(log, args.estimator, params=params, progress=progress.update,
                         report_defaults=args.report_defaults)  # fmt: skip

@@ -25,7 +25,8 @@ ALLOWED = {
 }
 # The one import across applications by design: the log replay and the tuner run the
 # companion's own estimators and pipeline over a log (docs/ARCHITECTURE.md).
-BY_DESIGN = {("logs/replay.py", "companion"), ("logs/tune.py", "companion")}
+BY_DESIGN = {("logs/replay.py", "companion"), ("logs/tune.py", "companion"),
+             ("logs/replay_real.py", "companion")}  # fmt: skip
 
 
 def imports_of(path: Path) -> list[tuple[int, str]]:

@@ -1,0 +1,276 @@
+"""``quad-logs replay`` on an imported log: the companion's estimation front end
+(companion/estimation.py: gyro calibration -> attitude estimator -> GPS/INS filter, the
+companion's own settings) run over the log's sensors at their own rates, and compared
+with the log's reference (``reference/attitude``, ``reference/position``).
+
+The samples are fed as the companion gets them: one step per ``sensors/imu`` sample,
+carrying the latest ``sensors/baro`` pressure altitude (NaN before the first); each GPS
+fix and range reading goes with the first IMU sample at or after its time.
+
+Metrics, at the reference's times after GYRO_CAL_S + CONVERGE_S of IMU and inside the
+airborne window (where the log's ``mode`` topic says ``landed`` false, i.e. PX4's land
+detector or MAVLink's EXTENDED_SYS_STATE; a log without one is compared throughout):
+- ``tilt_rmse_deg``: the angle between our body z axis and the reference's, in NED
+  (independent of heading);
+- ``yaw_rmse_deg``, and ``yaw_rmse_offset_removed_deg`` after taking off the constant
+  heading offset (the circular mean of the error, reported as ``yaw_offset_deg``);
+- ``h_rmse_m``: the GPS/INS filter's horizontal position against the reference, and
+  ``gps_h_rmse_m``: the raw 3-D fixes against it (both where the reference has a
+  geodetic position and the log has GPS; else null);
+- ``diverged``: a non-finite estimate, a tilt error above DIVERGED_TILT_DEG, or a filter
+  position more than DIVERGED_H_M from the reference, at any compared time.
+Our estimate at a reference time is the last one at or before it (the IMU runs at
+100-250 Hz, the references at 10-100 Hz).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from companion.attitude import DEFAULT_ESTIMATOR
+from companion.estimation import CONVERGE_S, GYRO_CAL_S, Estimation
+from companion.vehicle_link import GpsReading, ImuSample, SonarReading
+from core.geodesy import geodetic2ned
+from logs.reader import FlightLog, UnknownTopicError, wrap_deg
+
+DIVERGED_TILT_DEG = 30.0
+DIVERGED_H_M = 100.0
+TOPICS = ("sensors/imu", "sensors/gps", "sensors/baro", "sensors/sonar",
+          "reference/attitude", "reference/position", "mode", "meta")  # fmt: skip
+
+
+def default_gps_profile() -> str:
+    """The GPS profile the companion flies with unless told otherwise."""
+    from companion.pipeline import PipelineConfig
+
+    return PipelineConfig().gps_profile
+
+
+def sensor_steps(log: FlightLog):
+    """(ImuSample, GpsReading | None, SonarReading | None) per IMU sample, in order."""
+    imu = log.topic("sensors/imu")
+    if len(imu) == 0:
+        raise UnknownTopicError("sensors/imu", log.channels, log.path)
+    t_us = imu.time_us
+    gyro, accel = np.asarray(imu["gyro_rad_s"], float), np.asarray(imu["accel_mps2"], float)
+    mag = imu.get("mag_gauss")
+    mag = np.full((len(t_us), 3), np.nan) if mag is None or np.ndim(mag) != 2 else mag
+    baro_alt = np.full(len(t_us), np.nan)
+    baro_hpa = np.full(len(t_us), np.nan)
+    if log.has("sensors/baro"):
+        b = log.topic("sensors/baro")
+        i = np.searchsorted(b.time_us, t_us, side="right") - 1
+        ok = i >= 0
+        baro_alt[ok] = b["pressure_alt_m"][i[ok]]
+        baro_hpa[ok] = b["pressure_hpa"][i[ok]]
+    gps_at = _deliveries(log, "sensors/gps", t_us, _gps)
+    sonar_at = _deliveries(log, "sensors/sonar", t_us, _sonar)
+    for k in range(len(t_us)):
+        sample = ImuSample(int(t_us[k]), tuple(gyro[k]), tuple(accel[k]), tuple(mag[k]),
+                           float(baro_alt[k]), float(baro_hpa[k]))  # fmt: skip
+        yield sample, gps_at.get(k), sonar_at.get(k)
+
+
+def _deliveries(log: FlightLog, topic: str, imu_t_us, make) -> dict:
+    """IMU index -> the last reading of ``topic`` that arrived since the previous one."""
+    if not log.has(topic):
+        return {}
+    data = log.topic(topic)
+    at = np.searchsorted(imu_t_us, data.time_us, side="left")
+    return {int(i): make(data, j) for j, i in enumerate(at) if i < len(imu_t_us)}
+
+
+def _gps(g, j) -> GpsReading:
+    vn, ve, vd = (float(v) for v in g["vel_ned_mps"][j])
+    return GpsReading(
+        int(g.time_us[j]), int(g["fix_type"][j]), float(g["lat_deg"][j]),
+        float(g["lon_deg"][j]), float(g["alt_msl_m"][j]), (vn, ve, vd), math.hypot(vn, ve),
+        math.degrees(math.atan2(ve, vn)) % 360.0, float(g["eph_m"][j]), float(g["epv_m"][j]),
+        int(g["satellites_visible"][j]),
+    )  # fmt: skip
+
+
+def _sonar(s, j) -> SonarReading:
+    r = float(s["distance_m"][j])
+    return SonarReading(int(s.time_us[j]), r if math.isfinite(r) else None, 0.0, math.inf)
+
+
+@dataclass
+class Trace:
+    """What the estimation produced: attitude per accepted IMU step, position per
+    control period (NED about the filter's origin)."""
+
+    t_us: np.ndarray
+    quat_wxyz: np.ndarray
+    pos_t_us: np.ndarray
+    pos_ned_m: np.ndarray
+    origin: tuple | None
+    estimation: Estimation
+
+
+def run_estimation(log: FlightLog, estimator: str, gps_profile: str, *, progress=None) -> Trace:
+    """The companion's estimation over the log (see the module docstring)."""
+    est = Estimation(estimator, gps_profile)
+    t, q, pt, pos = [], [], [], []
+    n = len(log.topic("sensors/imu")) if log.has("sensors/imu") else 0
+    every = max(1, n // 100)
+    for k, (imu, gps, sonar) in enumerate(sensor_steps(log)):
+        due = est.step(imu, gps, sonar)
+        if est.att is not None and est.time_us == imu.time_us and est.calibrated:
+            t.append(imu.time_us)
+            q.append(est.att.quat_wxyz)
+        if due and est.kf.initialised:
+            pt.append(imu.time_us)
+            pos.append(est.kf.x[:3].copy())
+        if progress is not None and k % every == 0:
+            progress(k, n)
+    return Trace(np.array(t, dtype=np.int64), np.array(q, float).reshape(-1, 4),
+                 np.array(pt, dtype=np.int64), np.array(pos, float).reshape(-1, 3),
+                 est.kf.origin, est)  # fmt: skip
+
+
+def _down_axis(q) -> np.ndarray:
+    """Body z in NED, (N, 3), of (N, 4) quaternions w, x, y, z (third column of R)."""
+    w, x, y, z = q.T
+    return np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+def _yaw_deg(q) -> np.ndarray:
+    w, x, y, z = q.T
+    return np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def _rmse(values) -> float | None:
+    values = np.asarray(values, float)
+    return None if len(values) == 0 else float(np.sqrt(np.mean(values**2)))
+
+
+def airborne(log: FlightLog, t_us: np.ndarray) -> tuple[np.ndarray, str]:
+    """Mask of ``t_us`` inside the log's airborne window, and how it was chosen."""
+    if log.has("mode") and "landed" in log.topic("mode"):
+        m = log.topic("mode")
+        landed = np.asarray(m["landed"], bool)
+        if (~landed).any():
+            i = np.searchsorted(m.time_us, t_us, side="right") - 1
+            return (i >= 0) & ~landed[np.maximum(i, 0)], "airborne (the log's land detector)"
+    return np.ones(len(t_us), bool), "whole log (no land detector in it)"
+
+
+@dataclass
+class RealReplay:
+    estimator: str
+    gps_profile: str
+    reference: str
+    reference_kind: str
+    window: str
+    compared_samples: int
+    tilt_rmse_deg: float | None
+    yaw_rmse_deg: float | None
+    yaw_rmse_offset_removed_deg: float | None
+    yaw_offset_deg: float | None
+    h_rmse_m: float | None
+    gps_h_rmse_m: float | None
+    diverged: bool
+    imu_samples: int
+    gyro_bias_deg_s: list
+    rejected: dict
+    elapsed_s: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str | None = None,
+                *, progress=None) -> RealReplay:  # fmt: skip
+    start = time.perf_counter()
+    estimator = estimator or DEFAULT_ESTIMATOR
+    gps_profile = gps_profile or default_gps_profile()
+    trace = run_estimation(log, estimator, gps_profile, progress=progress)
+    ref = log.topic("reference/attitude")
+    t0 = int(log.topic("sensors/imu").time_us[0])
+    keep = ref.time_us >= t0 + round((GYRO_CAL_S + CONVERGE_S) * 1e6)
+    keep &= ref.time_us >= (trace.t_us[0] if len(trace.t_us) else np.iinfo(np.int64).max)
+    inside, window = airborne(log, ref.time_us)
+    keep &= inside
+    ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
+    ours = trace.quat_wxyz[np.searchsorted(trace.t_us, ref_t, side="right") - 1]
+    finite = np.isfinite(ours).all(axis=1)
+    cos = np.clip(np.einsum("ij,ij->i", _down_axis(ours), _down_axis(ref_q)), -1.0, 1.0)
+    tilt = np.degrees(np.arccos(cos))[finite]
+    yaw_err = wrap_deg(_yaw_deg(ours) - _yaw_deg(ref_q))[finite]
+    offset = None
+    if len(yaw_err):
+        offset = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(yaw_err))))))
+    h_rmse, gps_rmse, h_err = _positions(log, trace)
+    diverged = bool((~finite).any() or (tilt > DIVERGED_TILT_DEG).any()
+                    or (h_err is not None and (h_err > DIVERGED_H_M).any()))  # fmt: skip
+    est = trace.estimation
+    return RealReplay(
+        estimator=estimator,
+        gps_profile=gps_profile,
+        reference=str(ref["source"][0]),
+        reference_kind=str(ref["kind"][0]),
+        window=window,
+        compared_samples=int(len(tilt)),
+        tilt_rmse_deg=_rmse(tilt),
+        yaw_rmse_deg=_rmse(yaw_err),
+        yaw_rmse_offset_removed_deg=None if offset is None else _rmse(wrap_deg(yaw_err - offset)),
+        yaw_offset_deg=offset,
+        h_rmse_m=h_rmse,
+        gps_h_rmse_m=gps_rmse,
+        diverged=diverged,
+        imu_samples=est.step_count,
+        gyro_bias_deg_s=[math.degrees(b) for b in est.gyro_bias],
+        rejected=dict(est.rejected),
+        elapsed_s=time.perf_counter() - start,
+    )
+
+
+def _positions(log: FlightLog, trace: Trace):
+    """(filter h RMSE, raw GPS h RMSE, filter h errors) against the reference's geodetic
+    position, in NED about the filter's origin; Nones where either is missing."""
+    if not (log.has("reference/position") and log.has("sensors/gps")) or trace.origin is None:
+        return None, None, None
+    ref = log.topic("reference/position")
+    ok = np.isfinite(ref["lat_deg"]) & np.isfinite(ref["lon_deg"])
+    inside, _ = airborne(log, ref.time_us)
+    ok &= inside & (ref.time_us >= trace.pos_t_us[0] if len(trace.pos_t_us) else False)
+    if not ok.any():
+        return None, None, None
+    n, e, _ = geodetic2ned(ref["lat_deg"][ok], ref["lon_deg"][ok], ref["alt_msl_m"][ok],
+                           *trace.origin)  # fmt: skip
+    ref_t, ref_ne = ref.time_us[ok], np.column_stack([n, e])
+    ours = trace.pos_ned_m[np.searchsorted(trace.pos_t_us, ref_t, side="right") - 1, :2]
+    h_err = np.linalg.norm(ours - ref_ne, axis=1)
+    g = log.topic("sensors/gps")
+    fix = (g["fix_type"] >= 3) & (g.time_us >= ref_t[0]) & (g.time_us <= ref_t[-1])
+    gps_rmse = None
+    if fix.any():
+        gn, ge, _ = geodetic2ned(g["lat_deg"][fix], g["lon_deg"][fix], g["alt_msl_m"][fix],
+                                 *trace.origin)  # fmt: skip
+        rn = np.interp(g.time_us[fix], ref_t, ref_ne[:, 0])
+        re = np.interp(g.time_us[fix], ref_t, ref_ne[:, 1])
+        gps_rmse = _rmse(np.hypot(np.asarray(gn) - rn, np.asarray(ge) - re))
+    return _rmse(h_err), gps_rmse, h_err
+
+
+def format_real(r: RealReplay) -> str:
+    def num(v, unit):
+        return "-" if v is None else f"{v:.3f} {unit}"
+
+    bias = ", ".join(f"{b:.3f}" for b in r.gyro_bias_deg_s)
+    return "\n".join([
+        f"replayed the companion's estimation ({r.estimator}, GPS profile {r.gps_profile}) on "
+        f"{r.imu_samples} IMU samples; gyro calibration bias {bias} deg/s",
+        f"reference: {r.reference} ({r.reference_kind}); compared at {r.compared_samples} "
+        f"reference times, {r.window}",
+        f"tilt RMSE {num(r.tilt_rmse_deg, 'deg')}; yaw RMSE {num(r.yaw_rmse_deg, 'deg')}, "
+        f"{num(r.yaw_rmse_offset_removed_deg, 'deg')} without the constant offset "
+        f"({num(r.yaw_offset_deg, 'deg')})",
+        f"horizontal RMSE: filter {num(r.h_rmse_m, 'm')}, raw GPS {num(r.gps_h_rmse_m, 'm')}",
+        f"diverged: {'yes' if r.diverged else 'no'}",
+    ])  # fmt: skip
