@@ -149,8 +149,14 @@ def _rmse(values) -> float | None:
     return None if len(values) == 0 else float(np.sqrt(np.mean(values**2)))
 
 
-def airborne(log: FlightLog, t_us: np.ndarray) -> tuple[np.ndarray, str]:
-    """Mask of ``t_us`` inside the log's airborne window, and how it was chosen."""
+def airborne(log: FlightLog, t_us: np.ndarray, window_us=None) -> tuple[np.ndarray, str]:
+    """Mask of ``t_us`` inside the log's airborne window, and how it was chosen;
+    ``window_us`` ((start, end) pairs, e.g. BROAD's movement phase) overrides it."""
+    if window_us is not None:
+        mask = np.zeros(len(t_us), bool)
+        for start, end in window_us:
+            mask |= (t_us >= start) & (t_us <= end)
+        return mask, "the given window"
     if log.has("mode") and "landed" in log.topic("mode"):
         m = log.topic("mode")
         landed = np.asarray(m["landed"], bool)
@@ -185,7 +191,7 @@ class RealReplay:
 
 
 def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str | None = None,
-                *, progress=None) -> RealReplay:  # fmt: skip
+                *, window_us=None, progress=None) -> RealReplay:  # fmt: skip
     start = time.perf_counter()
     estimator = estimator or DEFAULT_ESTIMATOR
     gps_profile = gps_profile or default_gps_profile()
@@ -194,8 +200,8 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     t0 = int(log.topic("sensors/imu").time_us[0])
     keep = ref.time_us >= t0 + round((GYRO_CAL_S + CONVERGE_S) * 1e6)
     keep &= ref.time_us >= (trace.t_us[0] if len(trace.t_us) else np.iinfo(np.int64).max)
-    inside, window = airborne(log, ref.time_us)
-    keep &= inside
+    inside, window = airborne(log, ref.time_us, window_us)
+    keep &= inside & np.isfinite(np.asarray(ref["quat_wxyz"], float)).all(axis=1)
     ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
     ours = trace.quat_wxyz[np.searchsorted(trace.t_us, ref_t, side="right") - 1]
     finite = np.isfinite(ours).all(axis=1)
@@ -205,7 +211,7 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     offset = None
     if len(yaw_err):
         offset = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(yaw_err))))))
-    h_rmse, gps_rmse, h_err = _positions(log, trace)
+    h_rmse, gps_rmse, h_err = _positions(log, trace, window_us)
     diverged = bool((~finite).any() or (tilt > DIVERGED_TILT_DEG).any()
                     or (h_err is not None and (h_err > DIVERGED_H_M).any()))  # fmt: skip
     est = trace.estimation
@@ -230,14 +236,14 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     )
 
 
-def _positions(log: FlightLog, trace: Trace):
+def _positions(log: FlightLog, trace: Trace, window_us=None):
     """(filter h RMSE, raw GPS h RMSE, filter h errors) against the reference's geodetic
     position, in NED about the filter's origin; Nones where either is missing."""
     if not (log.has("reference/position") and log.has("sensors/gps")) or trace.origin is None:
         return None, None, None
     ref = log.topic("reference/position")
     ok = np.isfinite(ref["lat_deg"]) & np.isfinite(ref["lon_deg"])
-    inside, _ = airborne(log, ref.time_us)
+    inside, _ = airborne(log, ref.time_us, window_us)
     ok &= inside & (ref.time_us >= trace.pos_t_us[0] if len(trace.pos_t_us) else False)
     if not ok.any():
         return None, None, None

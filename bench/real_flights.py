@@ -1,0 +1,144 @@
+"""The companion's estimation on real data: every log in ../shared/data/real and the six
+BROAD trials, each attitude estimator, through ``quad-logs convert`` and ``replay``.
+
+    python bench/real_flights.py [--json FILE] [--estimators cf1,ekf] [--only TEXT]
+
+Rows: one per (dataset, estimator) with the keys of ``quad-logs replay --json``
+(logs/replay_real.py): tilt RMSE, yaw RMSE with and without the constant heading
+offset, horizontal RMSE of the filter and of raw GPS (where there is GPS), diverged.
+Datasets:
+- px4-*: the PX4 ULogs (reference: PX4 EKF2's own estimate, airborne by its land
+  detector where the log has one);
+- qdr-*: the qdr trajectory folders (Hurwitz and Klein 2023, CC BY 4.0; reference: the
+  DJI flight controller's attitude, the documented mounting, the clock lag estimated);
+- broad-*: BROAD (Laidig et al. 2021, CC BY 4.0), read by bench/estimators.py's
+  broad_dataset, written as an imported log (gyro with the bias it removed put back, so
+  the companion's calibration sees the raw gyro; magnetometer uT -> gauss; reference
+  the optical truth, sensor -> NED), compared over the trial's movement phase.
+The companion calibrates its gyro over the first 2 s whatever the vehicle does then;
+the qdr files start in flight, so their figures show what that costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from bench.estimators import BROAD_DIR, BROAD_TRIALS, SHARED, broad_dataset  # noqa: E402
+from companion.attitude import ESTIMATORS  # noqa: E402
+from logs.importing import GROUND_TRUTH, ImportWriter, attitude_reference, convert  # noqa: E402
+from logs.reader import read_log  # noqa: E402
+from logs.replay_real import TOPICS, replay_real  # noqa: E402
+
+REAL_DIR = SHARED / "data" / "real"
+KEYS = ("tilt_rmse_deg", "yaw_rmse_deg", "yaw_rmse_offset_removed_deg", "h_rmse_m",
+        "gps_h_rmse_m")  # fmt: skip
+
+
+def real_sources() -> list[tuple[str, Path]]:
+    """(dataset name, path) of every log and trajectory folder in ../shared/data/real."""
+    found = [(f"px4-{p.stem}", p) for p in sorted((REAL_DIR / "px4").glob("*.ulg"))]
+    for group in ("Horizontal", "StraightLine"):
+        paths = sorted((REAL_DIR / "qdr" / group).glob("path_*"),
+                       key=lambda p: int(p.name.split("_")[1]))  # fmt: skip
+        found += [(f"qdr-{group.lower()}-{p.name.split('_')[1]}", p) for p in paths]
+    return found
+
+
+def write_broad(trial: str, out: Path) -> list[tuple[int, int]]:
+    """BROAD ``trial`` as an imported log at ``out``; returns its movement window (us)."""
+    ds = broad_dataset(trial)
+    gyro = ds.gyro + np.array(ds.gyro_bias_rad_s)  # the raw gyro: the companion calibrates
+    t_us = np.round(np.arange(len(gyro)) * ds.dt_s * 1e6).astype(np.int64)
+    writer = ImportWriter(out, source=BROAD_DIR / f"{trial}.hdf5", kind="broad")
+    try:
+        writer.meta(0, {"dataset": "broad", "trial": trial,
+                        "credit": "Laidig et al. 2021, CC BY 4.0"}, source="broad")  # fmt: skip
+        for k in range(len(t_us)):
+            writer.write("sensors/imu", t_us[k], {
+                "gyro_rad_s": gyro[k].tolist(), "accel_mps2": ds.accel[k].tolist(),
+                "mag_gauss": (ds.mag[k] * 0.01).tolist()})  # fmt: skip
+            if k % 3 == 0 and np.isfinite(ds.truth[k]).all():  # about 95 Hz of reference
+                writer.write("reference/attitude", t_us[k], attitude_reference(
+                    GROUND_TRUTH, "BROAD optical truth", ds.truth[k]))  # fmt: skip
+        writer.commit()
+    except BaseException:
+        writer.abandon()
+        raise
+    move = np.flatnonzero(ds.evaluate)
+    return [(int(t_us[move[0]]), int(t_us[move[-1]]))] if len(move) else []
+
+
+def _fmt(v) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", type=Path, metavar="FILE", help="write the rows as JSON")
+    ap.add_argument("--estimators", default=",".join(ESTIMATORS),
+                    help="comma-separated (default: every companion estimator)")  # fmt: skip
+    ap.add_argument("--only", metavar="TEXT", help="only datasets whose name contains TEXT")
+    args = ap.parse_args(argv)
+    if not REAL_DIR.is_dir() or not BROAD_DIR.is_dir():
+        print(f"real_flights: skipped: the shared data is not at {REAL_DIR} and {BROAD_DIR} "
+              "(a clone has no ../shared)", file=sys.stderr)  # fmt: skip
+        return 0
+    estimators = args.estimators.split(",")
+    rows = []
+    header = (f"{'dataset':<24}{'estimator':<14}{'tilt':>8}{'yaw':>8}{'yaw-off':>9}"
+              f"{'h':>8}{'gps h':>8}  diverged")  # fmt: skip
+    print("RMSE in deg (h in m) against the reference\n" + header)
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = [(name, path, None) for name, path in real_sources()]
+        jobs += [(f"broad-{t[:2]}", None, t) for t in BROAD_TRIALS]
+        for name, path, trial in jobs:
+            if args.only and args.only not in name:
+                continue
+            out = Path(tmp) / f"{name}.mcap"
+            window = None
+            if trial is None:
+                result = convert(path, out)
+                notes = "; ".join(n for n in result.notes if "lag" in n)
+            else:
+                window, notes = write_broad(trial, out), "movement phase"
+            log = read_log(out, topics=TOPICS)
+            for est in estimators:
+                r = replay_real(log, est, window_us=window).as_dict()
+                row = {"dataset": name, **r, "notes": notes}
+                rows.append(row)
+                print(f"{name:<24}{est:<14}" + "".join(
+                    f"{_fmt(r[k]):>{w}}" for k, w in zip(KEYS, (8, 8, 9, 8, 8), strict=True))
+                    + f"  {'yes' if r['diverged'] else 'no'}", flush=True)  # fmt: skip
+    print("\nmean over the datasets of each group (deg):")
+    groups = sorted({r["dataset"].rsplit("-", 1)[0] if "qdr" in r["dataset"] else
+                     r["dataset"].split("-")[0] for r in rows})  # fmt: skip
+    for group in groups:
+        for est in estimators:
+            sel = [r for r in rows if r["estimator"] == est and r["dataset"].startswith(group)]
+            tilt = [r["tilt_rmse_deg"] for r in sel if r["tilt_rmse_deg"] is not None]
+            yaw = [r["yaw_rmse_offset_removed_deg"] for r in sel
+                   if r["yaw_rmse_offset_removed_deg"] is not None]  # fmt: skip
+            div = sum(r["diverged"] for r in sel)
+            print(
+                f"{group:<24}{est:<14}tilt {np.mean(tilt) if tilt else math.nan:7.2f}  "
+                f"yaw-off {np.mean(yaw) if yaw else math.nan:7.2f}  diverged {div}/{len(sel)}"
+            )
+    if args.json is not None:
+        args.json.write_text(json.dumps(rows, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
