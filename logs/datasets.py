@@ -60,11 +60,16 @@ def _table(path: Path, columns: list[str]) -> dict[str, np.ndarray]:
     missing = [c for c in columns if c not in names]
     if missing:
         raise LogFileError(path, f"no column {', '.join(missing)} (it has {', '.join(names)})")
-    try:
-        data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
-    except ValueError as error:
+    body = [r for r in rows[1:] if r]
+    out = {}
+    try:  # EuRoC's nanosecond time stamps need all their 19 digits: integers
+        for c in columns:
+            i = names.index(c)
+            kind = int if c == "timestamp" else float
+            out[c] = np.array([kind(r[i]) for r in body], dtype=np.int64 if kind is int else float)
+    except (ValueError, IndexError) as error:
         raise LogFileError(path, f"a row that is not numbers ({error})") from None
-    return {c: data[:, names.index(c)] for c in columns}
+    return out
 
 
 def mounting(imu_rotation_deg) -> Rotation:
@@ -171,7 +176,7 @@ def import_euroc(folder: Path, writer, *, partial: bool, imu_rotation_deg=None) 
         if not partial:
             raise
         gt = None
-    t_us = np.round(imu["timestamp"] * 1e-3).astype(np.int64)  # ns -> us
+    t_us = imu["timestamp"] // 1000  # ns -> us
     gyro_s = np.column_stack([imu[f"w_RS_S_{a}"] for a in "xyz"])
     accel_s = np.column_stack([imu[f"a_RS_S_{a}"] for a in "xyz"])
     if imu_rotation_deg is not None:
@@ -180,9 +185,8 @@ def import_euroc(folder: Path, writer, *, partial: bool, imu_rotation_deg=None) 
         first = (t_us - t_us[0]) <= EUROC_LEVEL_S * 1e6
         up = accel_s[first].mean(axis=0)
         r_bs = Rotation.align_vectors([[0.0, 0.0, -1.0]], [up / np.linalg.norm(up)])[0]
-        how = "levelled from the first second " + str(
-            tuple(round(float(v), 2) for v in r_bs.as_euler("ZYX", degrees=True)[::-1])
-        )
+        rotvec_deg = tuple(round(float(v), 2) for v in np.degrees(r_bs.as_rotvec()))
+        how = f"levelled from the first second (rotation vector {rotvec_deg} deg)"
     writer.meta(int(t_us[0]), {"dataset": "euroc", "folder": str(folder),
                                "imu_rotation": how}, source="euroc")  # fmt: skip
     n = _write_imu(writer, t_us, r_bs.apply(gyro_s), r_bs.apply(accel_s))
@@ -196,7 +200,7 @@ def import_euroc(folder: Path, writer, *, partial: bool, imu_rotation_deg=None) 
     q_nb = (R_NED_FROM_ZUP * q_rs * r_bs.inv()).as_quat()
     pos = R_NED_FROM_ZUP.apply(np.column_stack([gt[f"p_RS_R_{a}"] for a in "xyz"]))
     vel = R_NED_FROM_ZUP.apply(np.column_stack([gt[f"v_RS_R_{a}"] for a in "xyz"]))
-    for k, t in enumerate(np.round(gt["timestamp"] * 1e-3).astype(np.int64)):
+    for k, t in enumerate(gt["timestamp"] // 1000):
         q = (q_nb[k, 3], *q_nb[k, :3])
         writer.write("reference/attitude", t, attitude_reference(
             GROUND_TRUTH, "EuRoC state_groundtruth_estimate0", q))  # fmt: skip

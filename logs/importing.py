@@ -26,6 +26,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from scipy.spatial.transform import Rotation
+
 from core import bus, schemas
 from core.errors import LogFileError, StorageError
 from logs import foxglove
@@ -166,6 +168,12 @@ def attitude_reference(kind: str, source: str, quat_wxyz) -> dict:
         "quat_wxyz": [w, x, y, z],
         "euler_deg": [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)],
     }
+
+
+def quat_from_euler_deg(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple:
+    """[w, x, y, z] of q_z(yaw) q_y(pitch) q_x(roll) (3.12, 3.13), body FRD -> NED."""
+    x, y, z, w = Rotation.from_euler("ZYX", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_quat()
+    return (float(w), float(x), float(y), float(z))
 
 
 def position_reference(kind, source, pos_ned_m, vel_ned_mps=None, lla=None) -> dict:

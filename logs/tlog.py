@@ -333,7 +333,8 @@ def import_tlog(source: Path, writer, *, partial: bool = False, progress=None) -
     LOCAL_POSITION_NED or GLOBAL_POSITION_INT) are stamped with the vehicle's own time
     (time_usec / time_boot_ms) put onto the tlog's clock by one constant offset, the
     smallest tlog-minus-vehicle difference (the least delayed frame), so the sample
-    intervals are the vehicle's, not the radio link's."""
+    intervals are the vehicle's, not the radio link's (the reader orders each topic by
+    that time, so frames the link reordered fall back into place)."""
     del partial  # a tlog is read as far as it parses (damaged records are skipped)
     records, skipped = read_tlog(source)
     vehicle = _vehicle(records)
@@ -362,7 +363,7 @@ def import_tlog(source: Path, writer, *, partial: bool = False, progress=None) -
     )  # fmt: skip
     mapper = _Mapper(home)
     step = max(1, len(records) // 100)
-    last_imu_us = -1
+    imu_seen: set[int] = set()  # a frame received twice is one sample
     for i, r in enumerate(records):
         m = r.message
         own = sysid is not None and m.get_srcSystem() == sysid
@@ -376,8 +377,8 @@ def import_tlog(source: Path, writer, *, partial: bool = False, progress=None) -
             kind = m.get_type()
             boot = _boot_us(m)
             t_us = r.time_us if boot is None else boot + offset_us
-            if kind == imu_kind and t_us > last_imu_us:
-                last_imu_us = t_us
+            if kind == imu_kind and t_us not in imu_seen:
+                imu_seen.add(t_us)
                 writer.write("sensors/imu", t_us, _imu(m))
             elif kind in (att_kind, pos_kind, "SCALED_PRESSURE"):
                 ref = _reference(m, home)
