@@ -83,7 +83,8 @@ def rest_then_turn_log(path, *, imu=True, seconds: float = 12.0) -> dict:
         accel = (0.0, 0.0, -9.81)  # a test stream, not a consistent flight
         if imu:
             w.record("IMU", t, 0, *gyro, *accel)
-            facts["imu"].append((t, gyro, accel))
+            as_logged = struct.unpack("<6f", struct.pack("<6f", *gyro, *accel))  # float32
+            facts["imu"].append((t, as_logged[:3], as_logged[3:]))
         if k % 10 == 0:
             w.record("MAG", t, 0, 200, 10, 400)
             w.record("BARO", t, 0, 0.0, 95000.0, 21.5)

@@ -1,0 +1,102 @@
+"""The importers on the real files of ../shared/data/real (skipped without them): rates,
+units and frames checked against the files themselves, read independently."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SHARED
+from scipy.spatial.transform import Rotation
+
+from logs.importing import convert
+from logs.reader import read_log
+
+REAL = SHARED / "data" / "real"
+pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason=f"no shared real data at {REAL}")
+
+
+def _rotate(quat_wxyz, vectors):
+    q = np.asarray(quat_wxyz, float)
+    return Rotation.from_quat(np.column_stack([q[:, 1:], q[:, 0]])).apply(vectors)
+
+
+def _at(t_us, ref):
+    """Rows of ``ref`` (a TopicData) last at or before each of ``t_us``."""
+    return np.clip(np.searchsorted(ref.time_us, t_us, side="right") - 1, 0, len(ref) - 1)
+
+
+@pytest.fixture(scope="module")
+def px4(tmp_path_factory):
+    out = tmp_path_factory.mktemp("px4") / "quadrotor_local.mcap"
+    result = convert(REAL / "px4" / "quadrotor_local.ulg", out)
+    return result, read_log(out)
+
+
+def test_px4_imu_at_its_rate_in_frd_and_px4s_attitude_puts_it_on_gravity(px4):
+    from pyulog import ULog
+
+    _, log = px4
+    imu, ref, mode = log.topic("sensors/imu"), log.topic("reference/attitude"), log.topic("mode")
+    raw = next(d for d in ULog(str(REAL / "px4" / "quadrotor_local.ulg"), ["sensor_combined"])
+               .data_list if d.name == "sensor_combined")  # fmt: skip
+    assert len(imu) == len(raw.data["timestamp"])
+    assert list(imu.time_us[:3]) == list(raw.data["timestamp"][:3])  # PX4's boot time
+    rate_hz = 1e6 / np.median(np.diff(imu.time_us))
+    assert 200 < rate_hz < 240  # about 219 Hz (README)
+    # on the ground before take-off (PX4's land detector): level, about -9.8 on FRD z
+    take_off = mode.time_us[np.flatnonzero(~np.asarray(mode["landed"], bool))[0]]
+    ground = imu.time_us < take_off
+    accel = imu["accel_mps2"][ground]
+    assert np.mean(accel[:, 2]) == pytest.approx(-9.8, abs=0.3)
+    in_ned = _rotate(ref["quat_wxyz"][_at(imu.time_us[ground], ref)], accel)
+    assert np.mean(in_ned, axis=0) == pytest.approx([0, 0, -9.8], abs=0.25)
+    assert set(ref["kind"]) == {"autopilot estimate"}
+    # airborne 88 of 92 s (README)
+    airborne_s = (mode.time_us[-2] - take_off) * 1e-6
+    assert 85 < airborne_s < 89
+
+
+def test_px4_gps_and_magnetometer_as_the_log_has_them(px4):
+    from pyulog import ULog
+
+    _, log = px4
+    ulog = ULog(str(REAL / "px4" / "quadrotor_local.ulg"), ["vehicle_gps_position"])
+    raw = ulog.data_list[0].data
+    gps = log.topic("sensors/gps")
+    assert list(gps.time_us) == list(raw["timestamp"])
+    assert list(gps["fix_type"]) == list(raw["fix_type"])  # no usable fix in this log
+    assert gps["lat_deg"] == pytest.approx(raw["latitude_deg"])
+    mag = log.topic("sensors/imu")["mag_gauss"]
+    field = np.linalg.norm(mag[np.isfinite(mag).all(axis=1)], axis=1)
+    assert 0.2 < np.median(field) < 0.7  # the Earth's field, in gauss
+
+
+def test_px4_handheld_board_old_log_layout(tmp_path):
+    out = tmp_path / "sample.mcap"
+    result = convert(REAL / "px4" / "pyulog_sample.ulg", out)
+    assert "sensor_combined.magnetometer_ga" in result.notes[0]  # the old layout
+    log = read_log(out)
+    imu, ref = log.topic("sensors/imu"), log.topic("reference/attitude")
+    assert 230 < 1e6 / np.median(np.diff(imu.time_us)) < 260  # about 248 Hz
+    first = imu.time_us < imu.time_us[0] + 1_000_000  # at rest on the bench at the start
+    in_ned = _rotate(ref["quat_wxyz"][_at(imu.time_us[first], ref)], imu["accel_mps2"][first])
+    assert np.mean(in_ned, axis=0) == pytest.approx([0, 0, -9.8], abs=0.3)
+    assert not log.has("sensors/gps")
+
+
+@pytest.mark.parametrize("path", ["Horizontal/path_1", "Horizontal/path_13", "StraightLine/path_1"])
+def test_qdr_mounting_and_lag_put_the_accelerometer_on_djis_gravity(path, tmp_path):
+    out = tmp_path / "qdr.mcap"
+    result = convert(REAL / "qdr" / path, out)
+    lag_note = next(n for n in result.notes if "lag" in n)
+    lag_s = float(lag_note.split("lag ")[1].split(" s")[0])
+    assert 0.0 < lag_s < 0.75  # the README's 0.04-0.7 s per path
+    log = read_log(out)
+    imu, ref = log.topic("sensors/imu"), log.topic("reference/attitude")
+    assert 115 < 1e6 / np.median(np.diff(imu.time_us)) < 125  # 120 Hz
+    assert set(ref["kind"]) == {"ground truth"}
+    inside = (imu.time_us >= ref.time_us[0]) & (imu.time_us <= ref.time_us[-1])
+    in_ned = _rotate(ref["quat_wxyz"][_at(imu.time_us[inside], ref)], imu["accel_mps2"][inside])
+    # a periodic or straight path: the mean specific force is gravity, within the
+    # 1.5-2.4 deg constant tilt offset the README found (0.4 m/s^2)
+    assert np.mean(in_ned, axis=0) == pytest.approx([0, 0, -9.8], abs=0.5)
