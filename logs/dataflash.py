@@ -163,6 +163,6 @@ def import_dataflash(source: Path, writer, *, partial: bool = False, progress=No
     notes.append(", ".join(f"{k} {counts[k]}" for k in TYPES if counts.get(k)) + " records")
     if cut is not None:
         writer.result.complete = False
-        notes.append(f"truncated: converted the {cut[0]} of {cut[1]} bytes that read")
+        notes.append(f"truncated: converted the first {cut[0]} of {cut[1]} bytes")
     if progress is not None:
         progress(1, 1)

@@ -291,6 +291,6 @@ def import_ulog(source: Path, writer, *, partial: bool = False, progress=None) -
                  f"reference {', '.join(refs) or 'none'}")  # fmt: skip
     if cut is not None:
         writer.result.complete = False
-        notes.append(f"truncated: converted the {cut[0]} of {cut[1]} bytes that read")
+        notes.append(f"truncated: converted the first {cut[0]} of {cut[1]} bytes")
     if ulog.file_corruption:
         notes.append("pyulog found corrupt data and skipped it")

@@ -100,3 +100,20 @@ def test_qdr_mounting_and_lag_put_the_accelerometer_on_djis_gravity(path, tmp_pa
     # a periodic or straight path: the mean specific force is gravity, within the
     # 1.5-2.4 deg constant tilt offset the README found (0.4 m/s^2)
     assert np.mean(in_ned, axis=0) == pytest.approx([0, 0, -9.8], abs=0.5)
+
+
+def test_a_truncated_ulog_is_refused_and_converted_with_partial(tmp_path, capsys):
+    from logs.cli import main
+
+    data = (REAL / "px4" / "pyulog_sample.ulg").read_bytes()
+    cut = tmp_path / "cut.ulg"
+    cut.write_bytes(data[: len(data) // 3])
+    out = tmp_path / "cut.mcap"
+    assert main(["convert", str(cut), str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cut.ulg: truncated ULog" in err[0] and not out.exists()
+    assert main(["convert", str(cut), str(out), "--partial"]) == 0
+    text = capsys.readouterr().out
+    assert "truncated: converted the first" in text and f"of {len(data) // 3} bytes" in text
+    n = len(read_log(out).topic("sensors/imu"))
+    assert 0.2 * 17070 < n < 0.45 * 17070  # about a third of the log's samples
