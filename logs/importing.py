@@ -128,6 +128,7 @@ class ImportWriter:
         values = {"source": source or f"quad-logs convert ({self.result.kind})",
                   "software_version": "quad-logs convert", "parameters": parameters}  # fmt: skip
         self.write("meta", time_us, values)
+        self.file.add_metadata(f"meta/{values['source']}", values)  # as the recorder does
 
     def commit(self) -> ImportResult:
         self.file.close()
