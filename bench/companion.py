@@ -23,17 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
+# bench/ holds scripts named like our packages (sitl.py, companion.py): the
+# repository goes first on the path so that the packages are found
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "tests"))
-
-from flight_harness import Flight, convert  # noqa: E402
 
 from core.geodesy import ned2geodetic  # noqa: E402
+from sitl.closed_loop import PipelineFlight, convert  # noqa: E402
 
 
 def in_process(estimator: str) -> dict:
-    f = Flight(profile="seed", estimator=estimator)
+    f = PipelineFlight(profile="seed", estimator=estimator)
     f.heartbeats = True
     f.take_off(10.0)
     lat, lon, _ = ned2geodetic(60.0, 0.0, 0.0, *f.autopilot.home)

@@ -4,7 +4,7 @@ Mahony (ahrs) and imufusion, on simulated flights and on BROAD (real IMU, optica
     python bench/estimators.py [--quick] [--json FILE] [--out DIR] [--no-figures]
 
 Datasets
-- sim-<profile>-<manoeuvre>: bench/flights.py flights (seed and modern sensor profiles,
+- sim-<profile>-<manoeuvre>: sitl/flights.py flights (seed and modern sensor profiles,
   fixed seeds), each preceded by a rest period on the ground recorded from a vehicle of
   the same profile (the companion's boot: the gyro bias is calibrated from it,
   calibration.gyro_bias_from_rest, and every estimator, ours and the references, is
@@ -46,8 +46,8 @@ if str(REPO) not in sys.path:
 from companion.attitude import ESTIMATORS, make_estimator  # noqa: E402
 from companion.attitude.calibration import gyro_bias_from_rest, mag_hard_iron  # noqa: E402
 from companion.attitude.ekf import HANDHELD  # noqa: E402
+from companion.attitude.metrics import Q_ENU_NED, errors, euler, qmul  # noqa: E402
 from companion.attitude.rotations import expm_s, expm_s_series  # noqa: E402
-from companion.attitude.tuning import lag_samples  # noqa: E402
 
 SHARED = REPO.parent / "shared"
 BROAD_DIR = SHARED / "data" / "broad"
@@ -68,7 +68,6 @@ SIM_FLIGHTS = (
 )
 REST_S = 10.0  # the rest on the ground before take-off
 # ENU <-> NED: a half turn about (1, 1, 0)/sqrt(2); its own inverse up to sign
-Q_ENU_NED = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])
 REFERENCES = ("vqf", "madgwick", "mahony", "imufusion")
 
 
@@ -86,70 +85,6 @@ class Dataset:
     gyro_var: tuple[float, float, float]
 
 
-# -- quaternion arrays ----------------------------------------------------------------
-def qmul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    p = np.broadcast_to(p, np.broadcast_shapes(np.shape(p), np.shape(q)))
-    q = np.broadcast_to(q, p.shape)
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
-
-
-def qconj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def euler(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q.T
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=1)
-
-
-def errors(q_est: np.ndarray, q_ref: np.ndarray, mask: np.ndarray, dt_s: float) -> dict:
-    """Error metrics in degrees (see the module docstring)."""
-    ok = mask & np.isfinite(q_ref).all(axis=1) & np.isfinite(q_est).all(axis=1)
-    e, r = q_est[ok], q_ref[ok]
-    e = e / np.linalg.norm(e, axis=1, keepdims=True)
-    d = qmul(e, qconj(r))  # error in the reference (NED) frame
-    offset = np.angle(np.mean(np.exp(1j * 2 * np.arctan2(d[:, 3], d[:, 0]))))
-    rz = np.array([math.cos(offset / 2), 0.0, 0.0, -math.sin(offset / 2)])
-    e = qmul(rz, e)  # heading offset removed
-    d = qmul(e, qconj(r))
-    d *= np.sign(d[:, :1] + 1e-300)
-    tilt = 2 * np.arccos(np.clip(np.sqrt(d[:, 0] ** 2 + d[:, 3] ** 2), 0, 1))
-    heading = 2 * np.arctan(np.abs(d[:, 3] / d[:, 0]))
-    diff = euler(e) - euler(r)
-    diff = (diff + np.pi) % (2 * np.pi) - np.pi
-
-    def rmse(v):
-        return float(np.degrees(np.sqrt(np.mean(v**2))))
-
-    pitch_est = euler(q_est)[:, 1]
-    pitch_ref = euler(np.where(np.isfinite(q_ref), q_ref, 0.0) + 0)[:, 1]
-    valid = ok.copy()
-    pitch_ref[~valid] = 0.0
-    pitch_est = np.where(valid, pitch_est, 0.0)
-    lag = lag_samples(pitch_est[valid], pitch_ref[valid], max_lag=int(1.0 / dt_s))
-    return {
-        "tilt_rmse_deg": rmse(tilt),
-        "heading_rmse_deg": rmse(heading),
-        "roll_rmse_deg": rmse(diff[:, 0]),
-        "pitch_rmse_deg": rmse(diff[:, 1]),
-        "yaw_rmse_deg": rmse(diff[:, 2]),
-        "lag_s": lag * dt_s,
-    }
-
-
 # -- datasets ---------------------------------------------------------------------------
 def _rest_samples(profile: str, seed: int, n: int):
     from sim.vehicle import Vehicle, VehicleConfig
@@ -165,7 +100,7 @@ def _rest_samples(profile: str, seed: int, n: int):
 
 
 def sim_dataset(profile: str, manoeuvre: str, seed: int, duration_s: float) -> Dataset:
-    from bench.flights import fly
+    from sitl.flights import fly
 
     f = fly(
         sensor_profile=profile,

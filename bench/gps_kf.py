@@ -2,7 +2,7 @@
 
 For each hardware profile (``seed``: the report's PMB-648 at 1 Hz with its ADXL345-class
 IMU; ``modern``: a u-blox M8/M9-class receiver at 10 Hz with a modern IMU) and each seed,
-the vehicle flies bench/flights.py's "survey" (take off to 10 m, a lawn-mower of 40 m
+the vehicle flies sitl/flights.py's "survey" (take off to 10 m, a lawn-mower of 40 m
 legs at 5 m/s facing the direction of travel, land; the companion's controller on the
 truth) in a light breeze with gusts, three times:
 
@@ -52,7 +52,6 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.flights import Flight, fly  # noqa: E402
 from companion.gps_kf import (  # noqa: E402
     RECEIVERS,
     GpsKalmanFilter,
@@ -63,6 +62,7 @@ from companion.model import VehicleModel  # noqa: E402
 from core import geodesy  # noqa: E402
 from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import Faults, Window  # noqa: E402
+from sitl.flights import FlightData, fly  # noqa: E402
 
 MANOEUVRE = "survey"
 FLIGHT_S = 80.0
@@ -77,7 +77,7 @@ ATTITUDE_ERROR = {  # tilt rms, heading rms (rad), correlation times (s)
 }
 
 
-def fly_profile(profile: str, seed: int, faults: Faults, wind: str | None) -> Flight:
+def fly_profile(profile: str, seed: int, faults: Faults, wind: str | None) -> FlightData:
     return fly(
         sensor_profile=profile, gps_profile=profile, seed=seed, manoeuvre=MANOEUVRE,
         duration_s=FLIGHT_S, wind=wind, faults=faults,
@@ -96,7 +96,7 @@ def _quat_multiply(p, q):
     )
 
 
-def attitude_stream(flight: Flight, mode: str, seed: int) -> np.ndarray:
+def attitude_stream(flight: FlightData, mode: str, seed: int) -> np.ndarray:
     """The attitude the filter is given: truth, or truth with an estimator-like error."""
     if mode == "truth":
         return flight.quat_wxyz
@@ -119,7 +119,7 @@ def attitude_stream(flight: Flight, mode: str, seed: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- replay
-def thrust_stream(flight: Flight, model: VehicleModel) -> np.ndarray:
+def thrust_stream(flight: FlightData, model: VehicleModel) -> np.ndarray:
     """Total thrust the companion can compute: the commanded pulses through (3.1)."""
     decay = math.exp(-1.0 / flight.imu_hz / model.motor_time_constant_s)
     k_w, k_t = model.motor_gain_rad_s_per_ms, model.thrust_coeff_n_per_rad2s2
@@ -132,7 +132,7 @@ def thrust_stream(flight: Flight, model: VehicleModel) -> np.ndarray:
     return thrust
 
 
-def run_filter(flight: Flight, prediction: str, quats: np.ndarray, thrust: np.ndarray) -> dict:
+def run_filter(flight: FlightData, prediction: str, quats: np.ndarray, thrust: np.ndarray) -> dict:
     """Feed one flight to a filter as the companion would, sample by sample."""
     profile = flight.sensor_profile
     sonar_offset_m = IMU_PROFILES[profile].sonar_height_landed_m
@@ -204,7 +204,7 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values))) if len(values) else math.nan
 
 
-def nominal_metrics(flight: Flight, out: dict) -> dict:
+def nominal_metrics(flight: FlightData, out: dict) -> dict:
     t = flight.t_s
     window = (t >= EVAL_FROM_S) & ~np.isnan(out["pos"][:, 0])
     err = out["pos"][window] - flight.pos_ned_m[window]
@@ -227,7 +227,7 @@ def nominal_metrics(flight: Flight, out: dict) -> dict:
     }
 
 
-def outage_metrics(flight: Flight, out: dict) -> dict:
+def outage_metrics(flight: FlightData, out: dict) -> dict:
     t = flight.t_s
     end = int(np.searchsorted(t, OUTAGE.end_s)) - 1
     after = int(np.searchsorted(t, OUTAGE.end_s + 5.0))
@@ -242,7 +242,7 @@ def outage_metrics(flight: Flight, out: dict) -> dict:
     }
 
 
-def glitch_metrics(flight: Flight, out: dict) -> dict:
+def glitch_metrics(flight: FlightData, out: dict) -> dict:
     t = flight.t_s
     herr = np.hypot(*(out["pos"][:, :2] - flight.pos_ned_m[:, :2]).T)
     span = (t >= GLITCH.start_s) & (t < GLITCH.end_s + 5.0)

@@ -9,7 +9,6 @@ only the README command flies the default survey at the default 250 Hz.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from core.geodesy import geodetic2ned
 from core.mission.files import write_mission
 from logs.reader import FlightLog, interp, read_log
+from sitl import api
 from sitl.missions import mission_from_ne
 
 TEST_IMU_HZ = "50"
@@ -38,12 +38,8 @@ def start_sitl(spawn, run_dir: Path, *args: str, report: bool = False):
     """Start ``quad-sitl run ARGS`` writing into ``run_dir``: (Proc, summary path).
     Without ``report`` the HTML report (about 3 s of figures) is skipped."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    summary_path = run_dir / "summary.json"
-    proc = spawn(
-        [sys.executable, "-m", "sitl.cli", "run", "--out", str(run_dir / "run"),
-         "--summary-json", str(summary_path), *([] if report else ["--no-report"]), *args]
-    )  # fmt: skip
-    return proc, summary_path
+    argv, summary_path = api.run_command(run_dir, *args, report=report)
+    return spawn(argv), summary_path
 
 
 def finish_sitl(proc, summary_path: Path, timeout_s: float = RUN_TIMEOUT_S) -> dict:
@@ -51,7 +47,7 @@ def finish_sitl(proc, summary_path: Path, timeout_s: float = RUN_TIMEOUT_S) -> d
     code = proc.popen.wait(timeout_s)
     proc.wait_for(r"report ", timeout_s=10)  # the output thread has caught up
     assert summary_path.exists(), f"exit {code}, no summary; output:\n{proc.output[-4000:]}"
-    return json.loads(summary_path.read_text())
+    return api.read_summary(summary_path)
 
 
 def run_sitl(spawn, tmp_path: Path, *args: str, report: bool = False):

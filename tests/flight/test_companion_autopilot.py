@@ -6,19 +6,19 @@ from __future__ import annotations
 import math
 
 import pytest
-from flight_harness import Flight
 
 from companion.autopilot import DENIED, UNSUPPORTED
 from core.geodesy import ned2geodetic
 from core.mission.plan import MissionItem
 from sim.vehicle import Faults, VehicleConfig, Window
+from sitl.closed_loop import PipelineFlight
 
 ARM, TAKEOFF, LAND, RTL, START, SET_MODE, GOTO = 400, 22, 21, 20, 300, 176, 192
 
 
 @pytest.fixture(scope="module")
-def hovering() -> Flight:
-    f = Flight()
+def hovering() -> PipelineFlight:
+    f = PipelineFlight()
     f.heartbeats = True
     f.take_off(10.0)
     f.run(3.0)
@@ -32,7 +32,7 @@ def waypoint(seq, north, east, alt, home, frame=3):
 
 
 def test_arming_is_refused_with_a_reason_until_the_vehicle_is_ready():
-    f = Flight()
+    f = PipelineFlight()
     r = f.autopilot.command(ARM, (1.0,))
     assert r.result == DENIED and "no sensor data" in r.reason
     f.run(3.0)  # calibrating the gyro, estimator not yet converged
@@ -43,7 +43,7 @@ def test_arming_is_refused_with_a_reason_until_the_vehicle_is_ready():
 
 
 def test_commands_that_need_flight_are_refused_on_the_ground():
-    f = Flight()
+    f = PipelineFlight()
     f.run(1.0)
     for cmd in (LAND, RTL):
         r = f.autopilot.command(cmd, ())

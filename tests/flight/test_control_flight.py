@@ -1,21 +1,16 @@
-"""companion.control flying the simulated vehicle in process (bench/control.py's
-scenarios): attitude steps, hover through the attitude estimators, a straight leg with
-truth and with the GPS filter, a wind step, a landing."""
+"""companion.control flying the simulated vehicle in process (sitl/control_scenarios.py,
+which bench/control.py prints): attitude steps, hover through the attitude estimators, a
+straight leg with truth and with the GPS filter, a wind step, a landing."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
-
-from bench import control as scenarios  # noqa: E402
-from companion.control import PositionSetpoint  # noqa: E402
-from sim.vehicle import VehicleConfig  # noqa: E402
+from companion.control import PositionSetpoint
+from companion.pipeline import FLIGHT_ESTIMATOR_PARAMS
+from sim.vehicle import VehicleConfig
+from sitl import control_scenarios as scenarios
+from sitl.closed_loop import closed_loop
 
 
 @pytest.mark.parametrize("axis", [0, 1], ids=["roll", "pitch"])
@@ -34,7 +29,7 @@ def test_45_degree_yaw_step_settles_within_2_5s_with_overshoot_below_10pct():
     assert r["alt_dev_m"] < 0.1, r  # yaw never takes the thrust
 
 
-@pytest.mark.parametrize("estimator", sorted(scenarios.FLIGHT_ESTIMATOR_PARAMS))
+@pytest.mark.parametrize("estimator", sorted(FLIGHT_ESTIMATOR_PARAMS))
 def test_hover_through_each_estimator_holds_altitude_within_0p2m_and_tilt_within_2deg(
     estimator,
 ):
@@ -74,7 +69,7 @@ def test_wind_step_is_rejected_by_integral_action_without_windup_overshoot():
 def test_landing_touches_down_softly_and_backs_the_thrust_off():
     up = PositionSetpoint(north_m=0.0, east_m=0.0, alt_m=3.0)
     down = PositionSetpoint(north_m=0.0, east_m=0.0, alt_m=0.0)
-    tr = scenarios.closed_loop(
+    tr = closed_loop(
         config=VehicleConfig(noise=False),
         script=lambda t: up if t < 6.0 else down,
         duration_s=18.0,

@@ -1,17 +1,12 @@
-"""The benchmark's error metrics (bench/estimators.py): what the figures rest on."""
+"""The attitude error metrics (companion/attitude/metrics.py): what bench/estimators.py's
+figures rest on."""
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
-
-from bench.estimators import Q_ENU_NED, errors, qconj, qmul  # noqa: E402
-from companion.attitude.rotations import quat_exp, quat_from_euler  # noqa: E402
+from companion.attitude.metrics import Q_ENU_NED, errors, qconj, qmul
+from companion.attitude.rotations import quat_exp, quat_from_euler
 
 
 def _random_quats(n, seed):

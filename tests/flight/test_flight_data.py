@@ -1,19 +1,13 @@
-"""bench/flights.py, the flight data generator for the estimator and GPS-filter benchmarks."""
+"""sitl/flights.py, the flight data generator for the estimator and GPS-filter benchmarks."""
 
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
-
-from bench.flights import fly  # noqa: E402
+from sitl.flights import fly
 
 
 def test_hover_flight_has_every_array_at_the_imu_rate_and_gps_at_its_own():
