@@ -8,7 +8,8 @@ and so do the GPS losses that show what ``fly`` does when a failsafe takes the v
 out of AUTO: those run in real time x2 (``--speed 2``), where ``fly``'s wall-clock steps
 put the mission start at about 25 s of simulated time (35 s under heavy load) and the
 loss at 40 s falls on a leg of the mission.
-The flights are flown two at a time, ahead of the tests that read them (``RunPool``).
+Each test names the arguments of its flight with ``@pytest.mark.sitl_run(*ARGS)``; the
+flights are flown two at a time, ahead of the tests that read them (``RunPool``).
 """
 
 from __future__ import annotations
@@ -32,35 +33,6 @@ AUTOSTART = ("--autostart", "10")
 WIND_CROSS_TRACK_MAX_M = 5.0  # the stated bound with 5 m/s of wind and gusts
 HOME_LANDING_RADIUS_M = 3.0  # "lands at home": within this of the take-off point
 
-# test name -> the quad-sitl run arguments of its flight (besides the mission and rate)
-RUNS = {
-    "test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes": (
-        *AUTOSTART, "--fault", "gps-loss:20:30"),
-    "test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle": (
-        *AUTOSTART, "--fault", "gps-loss:20:1000", "--max-sim-time", "400"),
-    "test_fly_follows_the_vehicle_through_a_gps_hold_and_on_when_the_mission_resumes": (
-        "--speed", "2", "--fault", "gps-loss:40:50"),
-    "test_fly_reports_a_failsafe_landing_before_the_mission_ended_and_exits_1": (
-        "--speed", "2", "--fault", "gps-loss:40:1000", "--max-sim-time", "300"),
-    "test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump": (
-        *AUTOSTART, "--fault", "gps-glitch:20:25"),
-    # the companion's failsafe counts wall seconds; 2 s (of 1 Hz heartbeats) is about
-    # 20 simulated seconds here, so that it fires on the north or west leg
-    "test_losing_the_ground_station_link_returns_and_lands_at_home": (
-        *AUTOSTART, "--fault", "gcs-loss:20", "--param", "FS_GCS_TIMEOUT=2"),
-    # fly's retries wait in wall seconds while lockstep runs at 10x and more: at 20 % loss
-    # the upload, arming and take-off took 183 s of simulated time in one CI run, past
-    # the default limit (planned from t = 0), so this flight gets room of its own
-    "test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission": (
-        "--fault", "gcs-drop:0.2", "--max-sim-time", "600"),
-    "test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_stop_the_mission": (
-        "--fault", "gcs-garbage:1000"),
-    "test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds": (
-        *AUTOSTART, "--fault", "companion-kill:35"),
-    "test_5_m_s_of_wind_with_gusts_keeps_the_cross_track_within_the_bound": (
-        *AUTOSTART, "--wind", "0,5:1.5", "--fault", "gust:30:40"),
-}  # fmt: skip
-
 
 @pytest.fixture(scope="module")
 def pool(request, tmp_path_factory):
@@ -73,21 +45,24 @@ def pool(request, tmp_path_factory):
 
     root = tmp_path_factory.mktemp("faults")
     mission = str(short_mission(root))
-    order = [item.originalname for item in request.session.items
-             if item.module is request.module and item.originalname in RUNS]  # fmt: skip
-    runs = {name: ("--mission", mission, "--imu-hz", TEST_IMU_HZ, *args)
-            for name, args in RUNS.items()}  # fmt: skip
-    yield RunPool(spawn=spawn, root=root, runs=runs, order=order)
+    # each selected test's flight, by its node id, in the order the tests run
+    runs = {item.nodeid: ("--mission", mission, "--imu-hz", TEST_IMU_HZ, *marker.args)
+            for item in request.session.items
+            if item.module is request.module
+            and (marker := item.get_closest_marker("sitl_run")) is not None}  # fmt: skip
+    yield RunPool(spawn=spawn, root=root, runs=runs, order=list(runs))
     for proc in procs:
         proc.stop()
 
 
 @pytest.fixture
 def flight(pool, request):
-    """(summary, run directory) of this test's flight."""
-    return pool.take(request.node.originalname)
+    """(summary, run directory) of this test's flight: the quad-sitl run arguments of its
+    ``sitl_run`` marker, besides the mission and the IMU rate."""
+    return pool.take(request.node.nodeid)
 
 
+@pytest.mark.sitl_run(*AUTOSTART, "--fault", "gps-loss:20:30")
 def test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes(flight):
     summary, _ = flight
     detail = describe(summary)
@@ -104,6 +79,7 @@ def test_a_10_s_gps_loss_mid_leg_holds_on_dead_reckoning_then_resumes(flight):
     assert_waypoints_reached(summary)
 
 
+@pytest.mark.sitl_run(*AUTOSTART, "--fault", "gps-loss:20:1000", "--max-sim-time", "400")
 def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(flight):
     summary, _ = flight
     detail = describe(summary)
@@ -115,6 +91,7 @@ def test_a_gps_loss_beyond_the_validity_limit_lands_the_vehicle(flight):
     assert landing and landing[0] > 20.0, detail
 
 
+@pytest.mark.sitl_run("--speed", "2", "--fault", "gps-loss:40:50")
 def test_fly_follows_the_vehicle_through_a_gps_hold_and_on_when_the_mission_resumes(flight):
     summary, run_dir = flight
     detail = describe(summary)
@@ -129,6 +106,7 @@ def test_fly_follows_the_vehicle_through_a_gps_hold_and_on_when_the_mission_resu
     assert_waypoints_reached(summary)
 
 
+@pytest.mark.sitl_run("--speed", "2", "--fault", "gps-loss:40:1000", "--max-sim-time", "300")
 def test_fly_reports_a_failsafe_landing_before_the_mission_ended_and_exits_1(flight):
     summary, run_dir = flight
     detail = describe(summary)
@@ -141,6 +119,7 @@ def test_fly_reports_a_failsafe_landing_before_the_mission_ended_and_exits_1(fli
     assert "landed in LAND and disarmed at item" in summary["gcs_error"], detail
 
 
+@pytest.mark.sitl_run(*AUTOSTART, "--fault", "gps-glitch:20:25")
 def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(flight):
     summary, _ = flight
     detail = describe(summary)
@@ -157,6 +136,9 @@ def test_a_50_m_gps_glitch_is_rejected_and_the_path_does_not_jump(flight):
     assert np.max(np.abs(estimate_north_m - north_m[0])) < 25.0, detail  # not followed
 
 
+# the companion's failsafe counts wall seconds; 2 s (of 1 Hz heartbeats) is about
+# 20 simulated seconds here, so that it fires on the north or west leg
+@pytest.mark.sitl_run(*AUTOSTART, "--fault", "gcs-loss:20", "--param", "FS_GCS_TIMEOUT=2")
 def test_losing_the_ground_station_link_returns_and_lands_at_home(flight):
     summary, _ = flight
     detail = describe(summary)
@@ -171,6 +153,10 @@ def test_losing_the_ground_station_link_returns_and_lands_at_home(flight):
     assert summary["final_home_distance_m"] <= HOME_LANDING_RADIUS_M, detail
 
 
+# fly's retries wait in wall seconds while lockstep runs at 10x and more: at 20 % loss
+# the upload, arming and take-off took 183 s of simulated time in one CI run, past
+# the default limit (planned from t = 0), so this flight gets room of its own
+@pytest.mark.sitl_run("--fault", "gcs-drop:0.2", "--max-sim-time", "600")
 def test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_mission(flight):
     summary, _ = flight
     detail = describe(summary)
@@ -179,6 +165,7 @@ def test_20_percent_packet_loss_on_the_ground_station_link_still_flies_the_missi
     assert summary["harness"]["relay"]["dropped_up"] > 0, summary["harness"]
 
 
+@pytest.mark.sitl_run("--fault", "gcs-garbage:1000")
 def test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_stop_the_mission(
     flight,
 ):
@@ -190,6 +177,7 @@ def test_garbage_at_1000_frames_a_second_on_the_ground_station_port_does_not_sto
     assert rate_hz > 800, summary["harness"]
 
 
+@pytest.mark.sitl_run(*AUTOSTART, "--fault", "companion-kill:35")
 def test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_holds(flight):
     summary, run_dir = flight
     detail = describe(summary)
@@ -206,6 +194,7 @@ def test_killing_the_companion_mid_flight_leaves_a_readable_log_and_the_sim_hold
     assert log.topic("truth").time_us[-1] / 1e6 > killed_s + 1.0  # the simulator ran on
 
 
+@pytest.mark.sitl_run(*AUTOSTART, "--wind", "0,5:1.5", "--fault", "gust:30:40")
 def test_5_m_s_of_wind_with_gusts_keeps_the_cross_track_within_the_bound(flight):
     summary, _ = flight
     detail = describe(summary)
