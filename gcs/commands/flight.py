@@ -1,0 +1,137 @@
+"""The flight commands of quad-gcs: arm, disarm, takeoff, start, hold, rtl, land, goto, mode."""
+
+from __future__ import annotations
+
+import argparse
+
+from gcs.commands.common import (
+    EXIT_OK,
+    finite,
+    link_command,
+    positive_float,
+    report,
+    with_link,
+)
+from gcs.link import SETTABLE_MODES, Link
+
+
+def add_parsers(commands) -> None:
+    """The `flight` command(s), on the subparsers of quad-gcs."""
+    link_command(commands, "arm", _arm, "arm the motors")
+    disarm = link_command(commands, "disarm", _disarm, "disarm the motors")
+    disarm.add_argument(
+        "--force", action="store_true", help="disarm even in flight (MAVLink's 21196 in param2)"
+    )
+    takeoff = link_command(
+        commands, "takeoff", _takeoff, "take off to ALT metres above home (GUIDED + NAV_TAKEOFF)"
+    )
+    takeoff.add_argument("alt", type=positive_float, metavar="ALT")
+    takeoff.add_argument(
+        "--ceiling",
+        type=positive_float,
+        default=120.0,
+        metavar="M",
+        help="highest altitude allowed (default 120 m)",
+    )
+    link_command(commands, "start", _start, "start the mission (AUTO + MISSION_START)")
+    link_command(commands, "hold", _hold, "hold position (LOITER)")
+    link_command(commands, "rtl", _rtl, "return to launch (NAV_RETURN_TO_LAUNCH)")
+    link_command(commands, "land", _land, "land where the vehicle is (NAV_LAND)")
+    goto = link_command(
+        commands, "goto", _goto, "fly to LAT LON at ALT metres above home (DO_REPOSITION)"
+    )
+    goto.add_argument("lat", type=finite, metavar="LAT")
+    goto.add_argument("lon", type=finite, metavar="LON")
+    goto.add_argument("alt", type=finite, metavar="ALT")
+    goto.add_argument(
+        "--ceiling",
+        type=positive_float,
+        default=120.0,
+        metavar="M",
+        help="highest altitude allowed (default 120 m)",
+    )
+    mode = link_command(commands, "mode", _mode, "set the flight mode (ArduCopter's names)")
+    mode.add_argument(
+        "name",
+        metavar="NAME",
+        type=str.upper,
+        choices=list(SETTABLE_MODES),
+        help=", ".join(SETTABLE_MODES),
+    )
+
+
+@with_link
+def _arm(link: Link, args: argparse.Namespace) -> int:
+    link.arm()
+    report("armed")
+    return EXIT_OK
+
+
+@with_link
+def _disarm(link: Link, args: argparse.Namespace) -> int:
+    link.disarm(force=args.force)
+    report("disarmed")
+    return EXIT_OK
+
+
+def _takeoff(args: argparse.Namespace) -> int:
+    if args.alt > args.ceiling:
+        raise ValueError(
+            f"take-off altitude {args.alt:g} m is above the ceiling {args.ceiling:g} m"
+        )
+    return with_link(_do_takeoff)(args)
+
+
+def _do_takeoff(link: Link, args: argparse.Namespace) -> int:
+    link.takeoff(args.alt)
+    report(f"taking off to {args.alt:g} m")
+    return EXIT_OK
+
+
+@with_link
+def _start(link: Link, args: argparse.Namespace) -> int:
+    link.start_mission()
+    report("mission started")
+    return EXIT_OK
+
+
+@with_link
+def _hold(link: Link, args: argparse.Namespace) -> int:
+    link.hold()
+    report("holding (LOITER)")
+    return EXIT_OK
+
+
+@with_link
+def _rtl(link: Link, args: argparse.Namespace) -> int:
+    link.return_to_launch()
+    report("returning to launch")
+    return EXIT_OK
+
+
+@with_link
+def _land(link: Link, args: argparse.Namespace) -> int:
+    link.land()
+    report("landing")
+    return EXIT_OK
+
+
+def _goto(args: argparse.Namespace) -> int:
+    if not (-90 <= args.lat <= 90 and -180 <= args.lon <= 180):
+        raise ValueError(f"goto target {args.lat:g}, {args.lon:g} is beyond +-90 / +-180 degrees")
+    if not 0 < args.alt <= args.ceiling:
+        raise ValueError(f"goto altitude {args.alt:g} m is outside (0, {args.ceiling:g}] m")
+    return with_link(_do_goto)(args)
+
+
+def _do_goto(link: Link, args: argparse.Namespace) -> int:
+    link.goto(args.lat, args.lon, args.alt)
+    report(f"going to {args.lat:.7f}, {args.lon:.7f} at {args.alt:g} m")
+    return EXIT_OK
+
+
+@with_link
+def _mode(link: Link, args: argparse.Namespace) -> int:
+    link.set_mode(args.name)
+    report(f"mode {args.name}")
+    return EXIT_OK

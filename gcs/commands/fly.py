@@ -1,0 +1,70 @@
+"""`quad-gcs fly FILE`: a mission from the ground to the ground (gcs/fly.py)."""
+
+from __future__ import annotations
+
+import argparse
+
+from core.errors import LinkTimeout
+from gcs.commands.common import (
+    EXIT_OK,
+    hinted,
+    mission_file_parent,
+    open_link,
+    positive_float,
+    read_checked,
+    report,
+)
+from gcs.fly import check_flyable, fly
+
+
+def add_parsers(commands) -> None:
+    """The `fly` command(s), on the subparsers of quad-gcs."""
+    fly = commands.add_parser(
+        "fly",
+        parents=[mission_file_parent()],
+        help="fly a mission from the ground to the ground",
+        description="Upload, arm, take off, start, follow the mission, and exit 0 once it "
+        "has ended with the vehicle landed and disarmed.",
+    )
+    fly.add_argument(
+        "--speed",
+        type=positive_float,
+        default=5.0,
+        metavar="M_S",
+        help="planned speed for the ETA (default 5 m/s)",
+    )
+    fly.add_argument(
+        "--takeoff-alt",
+        type=positive_float,
+        default=None,
+        metavar="M",
+        help="take-off altitude (default: the mission's first)",
+    )
+    fly.add_argument(
+        "--max-time",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="give up after S seconds (default: 3 x the planned time + 2 min)",
+    )
+    fly.set_defaults(handler=_fly)
+
+
+def _fly(args: argparse.Namespace) -> int:
+    mission = read_checked(args)
+    check_flyable(mission)
+    link = open_link(args)
+    try:
+        fly(
+            link,
+            mission,
+            speed_m_s=args.speed,
+            takeoff_alt_m=args.takeoff_alt,
+            max_time_s=args.max_time,
+            out=report,
+        )
+    except LinkTimeout as error:
+        raise hinted(link, error) from None
+    finally:
+        link.close()
+    return EXIT_OK

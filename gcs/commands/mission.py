@@ -1,0 +1,121 @@
+"""`quad-gcs mission show|upload|download|clear`: mission files and the vehicle's mission."""
+
+from __future__ import annotations
+
+import argparse
+
+from core.errors import LinkTimeout
+from core.mission.files import FORMATS, detect_format, format_mission, read_mission, write_mission
+from core.mission.summary import summarize
+from gcs.commands.common import (
+    EXIT_OK,
+    head,
+    hinted,
+    home,
+    limits,
+    mission_file_parent,
+    open_link,
+    positive_float,
+    read_checked,
+    report,
+    with_link,
+)
+from gcs.link import Link
+from gcs.mission_transfer import clear_mission, download_mission, upload_mission
+from gcs.show import summary_json, summary_text
+
+
+def add_parsers(commands) -> None:
+    """The `mission` command(s), on the subparsers of quad-gcs."""
+    mission = commands.add_parser(
+        "mission",
+        help="mission files and the vehicle's mission",
+        description="Mission files and the vehicle's mission.",
+    )
+    mission_commands = mission.add_subparsers(
+        dest="mission_command", required=True, metavar="ACTION"
+    )
+    show = mission_commands.add_parser(
+        "show",
+        parents=[mission_file_parent()],
+        help="summarize a mission file",
+        description="Each waypoint's position and NED offset from home, each leg's length "
+        "and bearing, the total distance and time at the planned speed.",
+    )
+    show.add_argument(
+        "--home",
+        type=home,
+        metavar="LAT,LON,ALT",
+        help="home (altitude above sea level) instead of the file's",
+    )
+    show.add_argument(
+        "--speed",
+        type=positive_float,
+        default=5.0,
+        metavar="M_S",
+        help="planned speed (default 5 m/s)",
+    )
+    show.add_argument("--json", action="store_true", help="print JSON")
+    show.set_defaults(handler=_mission_show)
+    upload = mission_commands.add_parser(
+        "upload",
+        parents=[mission_file_parent()],
+        help="check a mission file and upload it",
+        description="Check a mission file and upload it with the MAVLink mission protocol.",
+    )
+    upload.set_defaults(handler=_mission_upload)
+    download = mission_commands.add_parser(
+        "download",
+        help="download the vehicle's mission",
+        description="Download the vehicle's mission to FILE (format from the extension), "
+        "or print it as QGC WPL 110.",
+    )
+    download.add_argument("file", metavar="FILE", nargs="?", help="where to write it")
+    download.add_argument("--format", choices=FORMATS, help="force the file format")
+    download.set_defaults(handler=_mission_download)
+    clear = mission_commands.add_parser(
+        "clear", help="clear the vehicle's mission", description="Clear the vehicle's mission."
+    )
+    clear.set_defaults(handler=_mission_clear)
+
+
+def _mission_show(args: argparse.Namespace) -> int:
+    mission = read_mission(args.file, fmt=args.format, limits=limits(args), home=args.home)
+    fmt = args.format or detect_format(head(args.file), args.file)
+    summary = summarize(mission, speed_m_s=args.speed, home=args.home)
+    if args.json:
+        print(summary_json(mission, summary, fmt=fmt))
+    else:
+        print(summary_text(mission, summary, fmt=fmt))
+    return EXIT_OK
+
+
+def _mission_upload(args: argparse.Namespace) -> int:
+    mission = read_checked(args)  # refused before anything is sent
+    link = open_link(args)
+    try:
+        count = upload_mission(link, mission)
+    except LinkTimeout as error:
+        raise hinted(link, error) from None
+    finally:
+        link.close()
+    report(f"uploaded {len(mission.items)} items ({count} on the wire)")
+    return EXIT_OK
+
+
+@with_link
+def _mission_download(link: Link, args: argparse.Namespace) -> int:
+    mission = download_mission(link)
+    if args.file is None:
+        print(format_mission(mission, args.format or "wpl"), end="")
+    else:
+        write_mission(mission, args.file, fmt=args.format)
+        report(f"downloaded {len(mission.items)} items to {args.file}")
+    return EXIT_OK
+
+
+@with_link
+def _mission_clear(link: Link, args: argparse.Namespace) -> int:
+    clear_mission(link)
+    report("mission cleared")
+    return EXIT_OK
