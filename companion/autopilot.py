@@ -30,10 +30,11 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from companion.battery import Battery
 from companion.interfaces import CUSTOM_MODES, CommandResult, Event, VehicleStatus
 from core.mission.plan import (
-    MISSION_ACCEPTED,
     MissionItem,
     MissionLimits,
     PlanStep,
@@ -42,14 +43,23 @@ from core.mission.plan import (
 )
 
 # MAV_RESULT
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+FAILED = mavlink.MAV_RESULT_FAILED
 FORCE_MAGIC = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces it
 # MAV_LANDED_STATE
-LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
+LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+LANDED_IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+LANDED_TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+LANDED_LANDING = mavlink.MAV_LANDED_STATE_LANDING
 # MAV_STATE
-STATE_STANDBY, STATE_ACTIVE, STATE_CRITICAL = 3, 4, 5
+STATE_STANDBY, STATE_ACTIVE = mavlink.MAV_STATE_STANDBY, mavlink.MAV_STATE_ACTIVE
+STATE_CRITICAL = mavlink.MAV_STATE_CRITICAL
 # MAV_SEVERITY
-CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
+CRITICAL, WARNING = mavlink.MAV_SEVERITY_CRITICAL, mavlink.MAV_SEVERITY_WARNING
+NOTICE, INFO = mavlink.MAV_SEVERITY_NOTICE, mavlink.MAV_SEVERITY_INFO
 
 MODE_NUMBER = {
     "standby": CUSTOM_MODES["STABILIZE"],
@@ -211,7 +221,7 @@ class FlightAutopilot:
 
     def replace_mission(self, items: list[MissionItem]) -> tuple[int, str]:
         result, reason = check_items(items, self.limits(), self.home)
-        if result != MISSION_ACCEPTED:
+        if result != mavlink.MAV_MISSION_ACCEPTED:
             self.say(f"mission refused: {reason}", WARNING)
             return result, reason
         if self.s.mode == "mission" and self.s.armed:
@@ -222,7 +232,7 @@ class FlightAutopilot:
         self.s.plan, self.s.leg = [], None
         self._set_current(0)
         self.say(f"mission of {len(items)} items accepted")
-        return MISSION_ACCEPTED, ""
+        return mavlink.MAV_MISSION_ACCEPTED, ""
 
     def clear_mission(self) -> tuple[int, str]:
         return self.replace_mission([])
@@ -261,32 +271,34 @@ class FlightAutopilot:
             return CommandResult(ACCEPTED)
         return CommandResult(DENIED, f"mode {name} not supported")
 
-    def command(self, command: int, params: tuple[float, ...], *, frame: int = 0) -> CommandResult:
+    def command(
+        self, command: int, params: tuple[float, ...], *, frame: int = mavlink.MAV_FRAME_GLOBAL
+    ) -> CommandResult:
         p = tuple(params) + (0.0,) * (7 - len(params))
-        if command == 400:  # MAV_CMD_COMPONENT_ARM_DISARM
+        if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             force = round(p[1]) == FORCE_MAGIC
             return self._cmd_arm(force) if p[0] >= 0.5 else self._cmd_disarm(force)
-        if command == 22:  # NAV_TAKEOFF
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF:
             return self._cmd_takeoff(p[6])
-        if command == 21:  # NAV_LAND
+        if command == mavlink.MAV_CMD_NAV_LAND:
             return self._cmd_land()
-        if command == 20:  # NAV_RETURN_TO_LAUNCH
+        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self._cmd_return()
-        if command == 300:  # MISSION_START
+        if command == mavlink.MAV_CMD_MISSION_START:
             return self._cmd_mission_start(int(p[0]) if p[0] > 0 else None)
-        if command == 176:  # DO_SET_MODE
+        if command == mavlink.MAV_CMD_DO_SET_MODE:
             return self.set_mode(round(p[1]))
-        if command == 192:  # DO_REPOSITION: p5 lat, p6 lon, p7 alt
+        if command == mavlink.MAV_CMD_DO_REPOSITION:  # p5 lat, p6 lon, p7 alt
             return self._cmd_goto(p[4], p[5], p[6], frame)
-        if command == 178:  # DO_CHANGE_SPEED
+        if command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             if not 0.2 <= p[1] <= 15.0:
                 return CommandResult(DENIED, f"speed {p[1]} m/s outside 0.2..15")
             self.s.speed_mps = p[1]
             return CommandResult(ACCEPTED)
-        if command == 224:  # DO_SET_MISSION_CURRENT
+        if command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
             ok = self.set_current(int(p[0]))
             return CommandResult(ACCEPTED if ok else DENIED, "" if ok else "no such item")
-        if command in (17, 19):  # NAV_LOITER_UNLIM / NAV_LOITER_TIME as a command
+        if command in (mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TIME):
             return self._cmd_hold()
         return CommandResult(UNSUPPORTED, f"command {command} not supported")
 

@@ -51,18 +51,24 @@ from core import mavlink as mav_wire
 from core.signing import LinkSigning, is_signed
 
 # MAV_RESULT
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
-RESULT_NAMES = {1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed"}
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+FAILED = mavlink.MAV_RESULT_FAILED
+RESULT_NAMES = {
+    TEMPORARILY_REJECTED: "temporarily rejected",
+    DENIED: "denied",
+    UNSUPPORTED: "unsupported",
+    FAILED: "failed",
+}
 # MAV_SEVERITY
-WARNING, INFO, DEBUG = 4, 6, 7
-MAV_TYPE_GCS = 6
+WARNING, INFO, DEBUG = (
+    mavlink.MAV_SEVERITY_WARNING,
+    mavlink.MAV_SEVERITY_INFO,
+    mavlink.MAV_SEVERITY_DEBUG,
+)
 STATUSTEXT_LEN = 50
-
-CMD_GET_HOME_POSITION = 410
-CMD_GET_MESSAGE_INTERVAL = 510
-CMD_SET_MESSAGE_INTERVAL = 511
-CMD_REQUEST_MESSAGE = 512
-CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT  # legacy MISSION_ITEM accepted
@@ -201,11 +207,11 @@ class GcsServer:
             rate_hz=param_rate_hz,
         )
         self._server_commands = {
-            CMD_GET_HOME_POSITION: self._cmd_get_home,
-            CMD_GET_MESSAGE_INTERVAL: self._cmd_get_interval,
-            CMD_SET_MESSAGE_INTERVAL: self._cmd_set_interval,
-            CMD_REQUEST_MESSAGE: self._cmd_request_message,
-            CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
+            mavlink.MAV_CMD_GET_HOME_POSITION: self._cmd_get_home,
+            mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_interval,
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_interval,
+            mavlink.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
+            mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
         }
 
     # -- the caller's loop -----------------------------------------------------------
@@ -309,7 +315,7 @@ class GcsServer:
         )
         msg_id = msg.get_msgId()
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            if msg.type == MAV_TYPE_GCS and (link.signing is None or is_signed(msg)):
+            if msg.type == mavlink.MAV_TYPE_GCS and (link.signing is None or is_signed(msg)):
                 self.autopilot.gcs_heartbeat(now_s)
         elif msg_id in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._on_command(msg, client)

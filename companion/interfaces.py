@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from core.mission.plan import MissionItem
 
 # ArduCopter custom-mode numbers (INTEROP.md) and the companion's mode behind each.
@@ -40,14 +42,14 @@ class CommandResult:
 
     @property
     def accepted(self) -> bool:
-        return self.result == 0
+        return self.result == mavlink.MAV_RESULT_ACCEPTED
 
 
 @dataclass(frozen=True)
 class Event:
     kind: str  # "text", "reached" (a mission item was reached), "current" (current item changed)
     text: str = ""
-    severity: int = 6  # MAV_SEVERITY_* (6 info, 4 warning, 2 critical)
+    severity: int = mavlink.MAV_SEVERITY_INFO  # MAV_SEVERITY_*
     seq: int = -1
 
 
@@ -97,7 +99,9 @@ class VehicleStatus:
 class Autopilot(Protocol):
     def status(self) -> VehicleStatus: ...
 
-    def command(self, command: int, params: tuple[float, ...], *, frame: int = 0) -> CommandResult:
+    def command(
+        self, command: int, params: tuple[float, ...], *, frame: int = mavlink.MAV_FRAME_GLOBAL
+    ) -> CommandResult:
         """A MAV_CMD (COMMAND_LONG or COMMAND_INT; for COMMAND_INT, params 5/6 are
         already converted to degrees). Handles 400 arm/disarm, 22 takeoff, 21 land,
         20 return, 300 mission start, 176 set mode, 192 reposition, 178 change speed,

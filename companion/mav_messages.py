@@ -30,7 +30,7 @@ def heartbeat(s: VehicleStatus) -> mavlink.MAVLink_message:
         base_mode,
         s.custom_mode,
         s.system_status,
-        3,
+        3,  # MAVLink version
     )
 
 

@@ -38,24 +38,14 @@ from companion import mav_messages
 from companion.interfaces import Autopilot
 from core import mavlink as mav_wire
 from core.mission.plan import (
-    MISSION_ACCEPTED,
-    MISSION_DENIED,
-    MISSION_INVALID_SEQUENCE,
-    MISSION_NO_SPACE,
-    MISSION_OPERATION_CANCELLED,
-    MISSION_UNSUPPORTED,
     MissionItem,
     make_item,
 )
 
-MISSION_TYPE_MISSION = 0
-MISSION_TYPE_FENCE = 1
-MISSION_TYPE_RALLY = 2
-MISSION_TYPE_ALL = 255
-EMPTY_TYPES = frozenset({MISSION_TYPE_FENCE, MISSION_TYPE_RALLY})  # always empty here
+# fence and rally missions: always empty on this vehicle
+EMPTY_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
+MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # the mission_type of an answer by default
 
-MAV_SEVERITY_WARNING = 4
-MAV_SEVERITY_INFO = 6
 DOWNLOAD_IDLE_S = 5.0  # a download snapshot is dropped after this long without requests
 REACK_S = 3.0  # how long a finished upload's ACK is repeated for a repeated last item
 
@@ -162,11 +152,11 @@ class MissionProtocol:
             if up.tries >= self.retries:
                 self.upload = None
                 self.stats["mission_timeouts"] += 1
-                self._ack(up.client, MISSION_OPERATION_CANCELLED)
+                self._ack(up.client, mavlink.MAV_MISSION_OPERATION_CANCELLED)
                 self._say(
                     f"Mission upload cancelled: no item {up.expected} of {up.count} after "
                     f"{up.tries + 1} requests",
-                    MAV_SEVERITY_WARNING,
+                    mavlink.MAV_SEVERITY_WARNING,
                 )
             else:
                 up.tries += 1
@@ -180,19 +170,19 @@ class MissionProtocol:
         mission_type = msg.mission_type
         if mission_type in EMPTY_TYPES:
             if msg.count == 0:
-                self._ack(client, MISSION_ACCEPTED, mission_type)
+                self._ack(client, mavlink.MAV_MISSION_ACCEPTED, mission_type)
             else:
                 self._refuse(
                     client,
-                    MISSION_UNSUPPORTED,
+                    mavlink.MAV_MISSION_UNSUPPORTED,
                     f"Mission type {mission_type} (fence/rally) is not supported",
                     mission_type,
                 )
             return
-        if mission_type != MISSION_TYPE_MISSION:
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
             self._refuse(
                 client,
-                MISSION_UNSUPPORTED,
+                mavlink.MAV_MISSION_UNSUPPORTED,
                 f"Mission upload of type {mission_type} is not supported",
                 mission_type,
             )
@@ -201,7 +191,7 @@ class MissionProtocol:
             other = self.upload.client
             self._refuse(
                 client,
-                MISSION_DENIED,
+                mavlink.MAV_MISSION_DENIED,
                 f"Mission upload refused: one from {other.system}/{other.component} is in progress",
             )
             return
@@ -215,7 +205,7 @@ class MissionProtocol:
         if msg.count > max_items:
             self._refuse(
                 client,
-                MISSION_NO_SPACE,
+                mavlink.MAV_MISSION_NO_SPACE,
                 f"Mission refused: {msg.count} items, the limit is {max_items}",
             )
             return
@@ -223,7 +213,7 @@ class MissionProtocol:
         self._request(self.upload, now_s)
 
     def _on_item(self, msg, client: Client, now_s: float) -> None:
-        if msg.mission_type != MISSION_TYPE_MISSION:
+        if msg.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
             self.stats["mission_unexpected"] += 1
             return
         up = self.upload
@@ -270,7 +260,7 @@ class MissionProtocol:
         self._finished = _Finished(
             key=client.key, last_seq=last_seq, result=result, until_s=now_s + REACK_S
         )
-        if result == MISSION_ACCEPTED:
+        if result == mavlink.MAV_MISSION_ACCEPTED:
             self.stats["missions_accepted"] += 1
             self._ack(client, result)
         else:
@@ -288,7 +278,7 @@ class MissionProtocol:
     # -- download ------------------------------------------------------------------
     def _on_request_list(self, msg, client: Client, now_s: float) -> None:
         mission_type = msg.mission_type
-        if mission_type == MISSION_TYPE_MISSION:
+        if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
             items = list(self.autopilot.mission_items())
             self._downloads[client.key] = _Download(
                 items=items, idle_until_s=now_s + DOWNLOAD_IDLE_S
@@ -299,7 +289,7 @@ class MissionProtocol:
         else:
             self._refuse(
                 client,
-                MISSION_UNSUPPORTED,
+                mavlink.MAV_MISSION_UNSUPPORTED,
                 f"Mission download of type {mission_type} is not supported",
                 mission_type,
             )
@@ -313,9 +303,9 @@ class MissionProtocol:
 
     def _on_request(self, msg, client: Client, now_s: float) -> None:
         legacy = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_REQUEST
-        if msg.mission_type != MISSION_TYPE_MISSION:
+        if msg.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
             self.stats["mission_bad_requests"] += 1
-            self._ack(client, MISSION_INVALID_SEQUENCE, msg.mission_type)
+            self._ack(client, mavlink.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)
             return
         download = self._downloads.get(client.key)
         if download is not None:
@@ -325,7 +315,7 @@ class MissionProtocol:
             items = list(self.autopilot.mission_items())
         if not 0 <= msg.seq < len(items):
             self.stats["mission_bad_requests"] += 1
-            self._ack(client, MISSION_INVALID_SEQUENCE)
+            self._ack(client, mavlink.MAV_MISSION_INVALID_SEQUENCE)
             return
         self._send(
             client,
@@ -342,18 +332,18 @@ class MissionProtocol:
     def _on_clear_all(self, msg, client: Client, now_s: float) -> None:
         mission_type = msg.mission_type
         if mission_type in EMPTY_TYPES:
-            self._ack(client, MISSION_ACCEPTED, mission_type)
+            self._ack(client, mavlink.MAV_MISSION_ACCEPTED, mission_type)
             return
-        if mission_type not in (MISSION_TYPE_MISSION, MISSION_TYPE_ALL):
+        if mission_type not in (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_ALL):
             self._refuse(
                 client,
-                MISSION_UNSUPPORTED,
+                mavlink.MAV_MISSION_UNSUPPORTED,
                 f"Mission clear of type {mission_type} is not supported",
                 mission_type,
             )
             return
         result, reason = self.autopilot.clear_mission()
-        if result == MISSION_ACCEPTED:
+        if result == mavlink.MAV_MISSION_ACCEPTED:
             self._ack(client, result, mission_type)
         else:
             self._refuse(
@@ -363,12 +353,14 @@ class MissionProtocol:
     def _on_set_current(self, msg, client: Client, now_s: float) -> None:
         if not self.autopilot.set_current(msg.seq):
             self.stats["mission_rejected"] += 1
-            self._say(f"Mission item {msg.seq} cannot be made current", MAV_SEVERITY_WARNING)
+            self._say(
+                f"Mission item {msg.seq} cannot be made current", mavlink.MAV_SEVERITY_WARNING
+            )
         status = self.autopilot.status()  # the answer is MISSION_CURRENT, as it now is
         self._broadcast(mav_messages.mission_current(status.mission_seq, status))
 
     # -- answers -------------------------------------------------------------------
-    def _ack(self, client: Client, result: int, mission_type: int = MISSION_TYPE_MISSION) -> None:
+    def _ack(self, client: Client, result: int, mission_type: int = MISSION) -> None:
         self._send(
             client,
             mavlink.MAVLink_mission_ack_message(
@@ -377,11 +369,15 @@ class MissionProtocol:
         )
 
     def _refuse(
-        self, client: Client, result: int, text: str, mission_type: int = MISSION_TYPE_MISSION
+        self,
+        client: Client,
+        result: int,
+        text: str,
+        mission_type: int = MISSION,
     ) -> None:
         self.stats["mission_rejected"] += 1
         self._ack(client, result, mission_type)
-        self._say(text, MAV_SEVERITY_WARNING)
+        self._say(text, mavlink.MAV_SEVERITY_WARNING)
 
 
 def _short(reason: str) -> str:

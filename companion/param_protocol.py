@@ -21,9 +21,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.mission_protocol import Client
 from companion.params import ParamError, ParamStore
 
-MAV_PARAM_TYPE_REAL32 = 9
-MAV_SEVERITY_WARNING = 4
-
 
 class ParamProtocol:
     def __init__(
@@ -90,7 +87,11 @@ class ParamProtocol:
     def value_message(self, index: int) -> mavlink.MAVLink_message:
         name = self.store.name_at(index)
         return mavlink.MAVLink_param_value_message(
-            name.encode("ascii"), self.store[name], MAV_PARAM_TYPE_REAL32, len(self.store), index
+            name.encode("ascii"),
+            self.store[name],
+            mavlink.MAV_PARAM_TYPE_REAL32,
+            len(self.store),
+            index,
         )
 
     # -- handlers ------------------------------------------------------------------
@@ -115,18 +116,18 @@ class ParamProtocol:
         name = _name(msg.param_id)
         if name not in self.store:
             self.stats["params_rejected"] += 1
-            self._say(f"Param {name!r} unknown: not set", MAV_SEVERITY_WARNING)
+            self._say(f"Param {name!r} unknown: not set", mavlink.MAV_SEVERITY_WARNING)
             return
         try:
             self.store.set(name, msg.param_value)
         except ParamError as exc:
             self.stats["params_rejected"] += 1
             self._send(client, self.value_message(self.store.index_of(name)))
-            self._say(f"Param not set: {exc}", MAV_SEVERITY_WARNING)
+            self._say(f"Param not set: {exc}", mavlink.MAV_SEVERITY_WARNING)
             return
         except OSError as exc:  # set in memory, but the file could not be written
             self.stats["params_save_errors"] += 1
-            self._say(f"Param {name} set but not saved: {exc}", MAV_SEVERITY_WARNING)
+            self._say(f"Param {name} set but not saved: {exc}", mavlink.MAV_SEVERITY_WARNING)
         self.stats["params_set"] += 1
         self._broadcast(self.value_message(self.store.index_of(name)))
 

@@ -14,8 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from companion.autopilot import PARAMS, FlightAutopilot
-from companion.interfaces import VehicleStatus
+from companion.interfaces import CUSTOM_MODES, VehicleStatus
 from companion.pipeline import Pipeline, PipelineConfig
 from companion.vehicle_link import VehicleLink
 from core.signing import LinkSigning, RejectionReport, SigningKey
@@ -101,8 +103,8 @@ class CompanionService:
         h = mission.home
         home = MissionItem(
             seq=0,
-            frame=0,
-            command=16,
+            frame=mavlink.MAV_FRAME_GLOBAL,
+            command=mavlink.MAV_CMD_NAV_WAYPOINT,
             lat_deg=h.lat_deg if h else 0.0,
             lon_deg=h.lon_deg if h else 0.0,
             alt_m=h.alt_m if h else 0.0,
@@ -146,19 +148,19 @@ class CompanionService:
                 health |= GEOFENCE
         total = len(ap.items)
         if total == 0:
-            mission_state = 1
+            mission_state = mavlink.MISSION_STATE_NO_MISSION
         elif ap.s.mission_complete:
-            mission_state = 5
+            mission_state = mavlink.MISSION_STATE_COMPLETE
         elif ap.s.mission_started:
-            mission_state = 3
+            mission_state = mavlink.MISSION_STATE_ACTIVE
         else:
-            mission_state = 2
+            mission_state = mavlink.MISSION_STATE_NOT_STARTED
         return VehicleStatus(
             time_boot_ms=round(pl.time_s * 1000),
             armed=ap.s.armed,
             mode=ap.s.mode,
             custom_mode=_custom_mode(ap),
-            system_status=4 if ap.s.armed else 3,
+            system_status=mavlink.MAV_STATE_ACTIVE if ap.s.armed else mavlink.MAV_STATE_STANDBY,
             landed_state=ap.s.landed_state,
             quat_wxyz=tuple(quat),
             roll_rad=roll,
@@ -202,14 +204,15 @@ class CompanionService:
             return
         if getattr(self, "pending_mission", None) is not None and ap.home is not None:
             result, reason = ap.replace_mission(self.pending_mission)
-            if result != 0:
+            if result != mavlink.MAV_MISSION_ACCEPTED:
                 self.log(f"quad-companion: mission refused: {reason}")
                 self._autostarted = True
                 return
             self.pending_mission = None
-        r = ap.command(400, (1.0,))
+        r = ap.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
         if r.accepted:
-            ap.set_mode(3)  # AUTO: the mission starts now that the vehicle is armed
+            # AUTO: the mission starts now that the vehicle is armed
+            ap.set_mode(CUSTOM_MODES["AUTO"])
             self._autostarted = True
 
     def run(self, duration_s: float | None = None) -> None:
@@ -250,7 +253,7 @@ class CompanionService:
         """Rejected frames, rate-limited: a STATUSTEXT and a Zenoh event (autopilot text)."""
         line = self.signing_report.due(now_s)
         if line is not None:
-            self.autopilot.say(line, 4)  # MAV_SEVERITY_WARNING
+            self.autopilot.say(line, mavlink.MAV_SEVERITY_WARNING)
 
     def _publish(self, imu) -> None:
         """Internal telemetry on Zenoh (companion/telemetry.py decides what and how often).
@@ -288,4 +291,4 @@ def _link_signing(config: ServiceConfig) -> list[LinkSigning | None]:
 def _custom_mode(ap: FlightAutopilot) -> int:
     from companion.autopilot import MODE_NUMBER
 
-    return MODE_NUMBER.get(ap.s.mode, 0)
+    return MODE_NUMBER.get(ap.s.mode, CUSTOM_MODES["STABILIZE"])

@@ -10,20 +10,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from core.bus import TelemetryPublisher, mavlink_frame_payload, open_session
 
 HOLD_S = 0.02  # telemetry is held at most this long (wall clock) before it goes out
 
+# MAV_SEVERITY_* -> the bus's event severity: "emergency", "alert", ..., "debug"
 SEVERITY = {
-    0: "emergency",
-    1: "alert",
-    2: "critical",
-    3: "error",
-    4: "warning",
-    5: "notice",
-    6: "info",
-    7: "debug",
+    value: entry.name.removeprefix("MAV_SEVERITY_").lower()
+    for value, entry in mavlink.enums["MAV_SEVERITY"].items()
+    if entry.name != "MAV_SEVERITY_ENUM_END"
 }
 
 
@@ -75,7 +72,7 @@ class ZenohTelemetry:
                     },
                     time_us=t,
                 )
-        mode = (ap.s.mode, ap.s.armed, ap.s.landed_state == 1)
+        mode = (ap.s.mode, ap.s.armed, ap.s.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         if mode != self._last_mode or t - self._mode_time_us >= 1_000_000:
             self._last_mode, self._mode_time_us = mode, t
             pub.publish("mode", {"mode": mode[0], "armed": mode[1], "landed": mode[2]}, time_us=t)

@@ -24,6 +24,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 from core.errors import LinkTimeout, MissionFileError, VehicleRefused
 from core.geodesy import distance_bearing
 from core.mavlink import global_position
@@ -33,8 +35,8 @@ from gcs.link import Link
 from gcs.mission_transfer import sends_home_item, upload_mission
 from gcs.show import duration_text
 
-LANDED_ON_GROUND = 1
-MISSION_STATE_COMPLETE = 5
+LANDED_ON_GROUND = mavlink2.MAV_LANDED_STATE_ON_GROUND
+MISSION_STATE_COMPLETE = mavlink2.MISSION_STATE_COMPLETE
 TAKEOFF_FRACTION = 0.9
 # Modes an autopilot switches to by itself in a failsafe (ArduCopter: GPS loss, GCS loss,
 # battery, geofence): the mission may resume, or the vehicle returns or lands.

@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.gcs_server import GcsServer
 from companion.interfaces import CommandResult, Event, VehicleStatus
 from companion.params import ParamStore
-from core.mission.plan import MISSION_ACCEPTED, MissionItem, MissionLimits, check_items
+from core.mission.plan import MissionItem, MissionLimits, check_items
 
 HOME = (47.397742, 8.545594, 488.0)
 SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x10000000  # gyro accel mag baro gps prearm
@@ -105,7 +105,7 @@ class FakeAutopilot:
     def replace_mission(self, items: list[MissionItem]) -> tuple[int, str]:
         self.calls.append(("replace_mission", len(items)))
         result, reason = check_items(items, self.limits, self.state.home)
-        if result == MISSION_ACCEPTED:
+        if result == mavlink.MAV_MISSION_ACCEPTED:
             self.items = list(items)
             self.update(mission_total=len(items), mission_seq=0, mission_state=2 if items else 1)
         return result, reason

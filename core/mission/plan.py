@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from core.errors import MissionFileError
 from core.geodesy import distance_bearing, geodetic2ned
 from core.mission.model import (
@@ -32,28 +34,17 @@ from core.mission.model import (
 
 __all__ = ["MissionItem", "MissionLimits", "PlanStep", "build_plan", "check_items", "home_item"]
 
-# MAV_MISSION_RESULT
-MISSION_ACCEPTED = 0
-MISSION_ERROR = 1
-MISSION_UNSUPPORTED_FRAME = 2
-MISSION_UNSUPPORTED = 3
-MISSION_NO_SPACE = 4
-MISSION_INVALID_PARAM = {"param1": 6, "param2": 7, "param3": 8, "param4": 9}
-MISSION_INVALID_PARAM5_X = 10
-MISSION_INVALID_PARAM6_Y = 11
-MISSION_INVALID_PARAM7 = 12
-MISSION_INVALID_SEQUENCE = 13
-MISSION_DENIED = 14
-MISSION_OPERATION_CANCELLED = 15
-
 _FIELD_RESULT = {
-    "lat_deg": MISSION_INVALID_PARAM5_X,
-    "lon_deg": MISSION_INVALID_PARAM6_Y,
-    "alt_m": MISSION_INVALID_PARAM7,
-    "frame": MISSION_UNSUPPORTED_FRAME,
-    "command": MISSION_UNSUPPORTED,
-    "seq": MISSION_INVALID_SEQUENCE,
-    **MISSION_INVALID_PARAM,
+    "lat_deg": mavlink.MAV_MISSION_INVALID_PARAM5_X,
+    "lon_deg": mavlink.MAV_MISSION_INVALID_PARAM6_Y,
+    "alt_m": mavlink.MAV_MISSION_INVALID_PARAM7,
+    "frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+    "command": mavlink.MAV_MISSION_UNSUPPORTED,
+    "seq": mavlink.MAV_MISSION_INVALID_SEQUENCE,
+    "param1": mavlink.MAV_MISSION_INVALID_PARAM1,
+    "param2": mavlink.MAV_MISSION_INVALID_PARAM2,
+    "param3": mavlink.MAV_MISSION_INVALID_PARAM3,
+    "param4": mavlink.MAV_MISSION_INVALID_PARAM4,
 }
 
 
@@ -74,11 +65,11 @@ def home_item(items: list[MissionItem]) -> MissionItem | None:
 def make_item(**fields) -> tuple[MissionItem | None, int, str]:
     """Build one item from wire fields: (item, MAV_MISSION_RESULT, reason)."""
     try:
-        return MissionItem(**fields), MISSION_ACCEPTED, ""
+        return MissionItem(**fields), mavlink.MAV_MISSION_ACCEPTED, ""
     except MissionFileError as exc:
-        return None, _FIELD_RESULT.get(exc.field or "", MISSION_ERROR), str(exc)
+        return None, _FIELD_RESULT.get(exc.field or "", mavlink.MAV_MISSION_ERROR), str(exc)
     except (TypeError, ValueError) as exc:
-        return None, MISSION_ERROR, str(exc)
+        return None, mavlink.MAV_MISSION_ERROR, str(exc)
 
 
 def check_items(
@@ -88,9 +79,9 @@ def check_items(
 ) -> tuple[int, str]:
     """(MAV_MISSION_RESULT, reason) for a whole mission against the vehicle's limits."""
     if len(items) > limits.max_items:
-        return MISSION_NO_SPACE, f"{len(items)} items, the limit is {limits.max_items}"
+        return mavlink.MAV_MISSION_NO_SPACE, f"{len(items)} items, the limit is {limits.max_items}"
     if [it.seq for it in items] != list(range(len(items))):
-        return MISSION_INVALID_SEQUENCE, "items are not numbered 0..n-1 in order"
+        return mavlink.MAV_MISSION_INVALID_SEQUENCE, "items are not numbered 0..n-1 in order"
     skip = home_item(items)
     for it in items:
         if it is skip or not it.has_position or it.at_current_position:
@@ -98,22 +89,22 @@ def check_items(
         if home is not None:
             rel_alt = it.alt_m if it.relative_alt else it.alt_m - home[2]
             if rel_alt > limits.ceiling_m:
-                return MISSION_INVALID_PARAM7, (
+                return mavlink.MAV_MISSION_INVALID_PARAM7, (
                     f"item {it.seq}: altitude {rel_alt:.1f} m above home is over the "
                     f"ceiling of {limits.ceiling_m:.0f} m"
                 )
             dist, _ = distance_bearing(home[0], home[1], it.lat_deg, it.lon_deg)
             if dist > limits.fence_radius_m:
-                return MISSION_INVALID_PARAM5_X, (
+                return mavlink.MAV_MISSION_INVALID_PARAM5_X, (
                     f"item {it.seq}: {dist:.0f} m from home is beyond the geofence radius "
                     f"of {limits.fence_radius_m:.0f} m"
                 )
         elif it.relative_alt and it.alt_m > limits.ceiling_m:
-            return MISSION_INVALID_PARAM7, (
+            return mavlink.MAV_MISSION_INVALID_PARAM7, (
                 f"item {it.seq}: altitude {it.alt_m:.1f} m is over the ceiling "
                 f"of {limits.ceiling_m:.0f} m"
             )
-    return MISSION_ACCEPTED, ""
+    return mavlink.MAV_MISSION_ACCEPTED, ""
 
 
 @dataclass(frozen=True, kw_only=True)

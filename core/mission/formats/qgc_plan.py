@@ -20,12 +20,14 @@ import json.decoder
 import json.scanner
 import math
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from core.errors import MissionFileError
 from core.mission.formats.numbers import json_number
 from core.mission.model import Home, Mission, MissionItem, MissionOrigin
 
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_TYPE_QUADROTOR = 2
+MAV_AUTOPILOT_ARDUPILOTMEGA = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+MAV_TYPE_QUADROTOR = mavlink.MAV_TYPE_QUADROTOR
 
 
 class _LocatedDict(dict):
