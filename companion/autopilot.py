@@ -168,9 +168,41 @@ class FlightAutopilot:
         self._bus_events: deque[Event] = deque(maxlen=200)  # for Zenoh telemetry
         self.mission_seq = 0
         self.last_gcs_heartbeat_wall_s: float | None = None
-        self.status_extra: dict = {}
         self.status_fn = None  # set by the service: builds VehicleStatus from the pipeline
         self.s.speed_mps = self.p["WPNAV_SPEED"]
+
+    # -- what the rest of the companion reads and sets ----------------------------------
+    @property
+    def armed(self) -> bool:
+        return self.s.armed
+
+    @property
+    def mode(self) -> str:
+        """The companion's mode: standby, takeoff, mission, hold, return, land, guided."""
+        return self.s.mode
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE_*."""
+        return self.s.landed_state
+
+    @property
+    def failsafes(self) -> tuple[str, ...]:
+        """The failsafes that have fired, in order."""
+        return tuple(self.s.failsafes)
+
+    @property
+    def mission_started(self) -> bool:
+        return self.s.mission_started
+
+    @property
+    def mission_complete(self) -> bool:
+        return self.s.mission_complete
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_msl_m: float) -> None:
+        """Home: the origin of RTL, the geofence and relative altitudes (degrees, m MSL);
+        the pipeline sets it from the GPS filter's origin and ground level."""
+        self.home = (lat_deg, lon_deg, alt_msl_m)
 
     # -- events ----------------------------------------------------------------------
     def _emit(self, event: Event) -> None:
@@ -303,7 +335,8 @@ class FlightAutopilot:
         return CommandResult(UNSUPPORTED, f"command {command} not supported")
 
     # -- commands ----------------------------------------------------------------------
-    def _ready_to_fly(self) -> str:
+    def ready_to_fly(self) -> str:
+        """ "" when the vehicle may arm, else why not (the reason a refusal gives)."""
         n = self.nav
         if n is None:
             return "no sensor data yet"
@@ -322,7 +355,7 @@ class FlightAutopilot:
     def _cmd_arm(self, force: bool) -> CommandResult:
         if self.s.armed:
             return CommandResult(ACCEPTED)
-        why = self._ready_to_fly()
+        why = self.ready_to_fly()
         if why and not force:
             return CommandResult(DENIED, f"arming refused: {why}")
         self.s.armed = True
@@ -344,8 +377,6 @@ class FlightAutopilot:
         self.s.armed = False
         self.say(f"disarmed {why}", NOTICE)
         self._set_mode("standby")
-        if self.s.mission_complete:
-            self.status_extra["mission_finished"] = True
 
     def _cmd_takeoff(self, alt_m: float) -> CommandResult:
         if not self.s.armed:
@@ -621,7 +652,6 @@ class FlightAutopilot:
         if name in self.s.failsafes:
             return False
         self.s.failsafes.append(name)
-        self.status_extra.setdefault("failsafes_fired", []).append(name)
         self.say(f"FAILSAFE {name}: {text}", CRITICAL)
         return True
 

@@ -174,6 +174,11 @@ class GpsKalmanFilter:
         return self.x[I_VEL : I_VEL + 3].copy()
 
     @property
+    def ground_down_m(self) -> float:
+        """The ground's level in the filter's NED frame (down, m): the sonar's reference."""
+        return float(self.x[I_GROUND])
+
+    @property
     def horizontal_sigma_m(self) -> float:
         """1-sigma horizontal position error the filter claims: sqrt(P_nn + P_ee)."""
         return math.sqrt(self.P[0, 0] + self.P[1, 1])

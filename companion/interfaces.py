@@ -30,7 +30,6 @@ CUSTOM_MODES = {
     "LAND": 9,  # land
     "BRAKE": 17,  # hold (MAVSDK's hold asks for BRAKE)
 }
-MODE_OF_CUSTOM = {v: k for k, v in CUSTOM_MODES.items()}
 
 
 @dataclass(frozen=True)

@@ -138,17 +138,18 @@ class Pipeline:
     def _nav(self) -> NavState:
         kf = self.kf
         ap = self.autopilot
-        pos = kf.x
+        pos = kf.pos_ned_m
         vel = kf.vel_ned_mps
-        if kf.initialised and (ap.home is None or (ap.s.armed and not self._was_armed)):
+        ground_m = kf.ground_down_m
+        if kf.initialised and (ap.home is None or (ap.armed and not self._was_armed)):
             # Home is on the ground under the vehicle, at the filter's ground level: set
             # at the first fixes, its altitude refreshed at arming, fixed in flight.
             lat, lon, alt = kf.origin
-            ap.home = (lat, lon, alt - float(pos[10]))
-        self._was_armed = ap.s.armed
+            ap.set_home(lat, lon, alt - ground_m)
+        self._was_armed = ap.armed
         # The vertical: height above the (flat) ground, which the filter keeps well even
         # when the absolute altitude moves with the GPS's metres of vertical noise.
-        height_m = float(pos[10] - pos[2])
+        height_m = float(ground_m - pos[2])
         rel = (float(pos[0]), float(pos[1]), -height_m)
         gps_ok = (self.time_us - self.last_gps_us) * 1e-6 < GPS_TIMEOUT_S
         return NavState(

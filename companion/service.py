@@ -139,29 +139,29 @@ class CompanionService:
             health |= MAG | AHRS
         if nav is not None and nav.gps_ok:
             health |= GPS
-        if not ap._ready_to_fly():
+        if not ap.ready_to_fly():
             health |= PREARM
         present = PRESENT
         if ap.p["GF_ENABLE"] >= 0.5:  # MAVProxy reports a breach when the fence bits are off
             present |= GEOFENCE
-            if "geofence" not in ap.s.failsafes:
+            if "geofence" not in ap.failsafes:
                 health |= GEOFENCE
         total = len(ap.items)
         if total == 0:
             mission_state = mavlink.MISSION_STATE_NO_MISSION
-        elif ap.s.mission_complete:
+        elif ap.mission_complete:
             mission_state = mavlink.MISSION_STATE_COMPLETE
-        elif ap.s.mission_started:
+        elif ap.mission_started:
             mission_state = mavlink.MISSION_STATE_ACTIVE
         else:
             mission_state = mavlink.MISSION_STATE_NOT_STARTED
         return VehicleStatus(
             time_boot_ms=round(pl.time_s * 1000),
-            armed=ap.s.armed,
-            mode=ap.s.mode,
+            armed=ap.armed,
+            mode=ap.mode,
             custom_mode=_custom_mode(ap),
-            system_status=mavlink.MAV_STATE_ACTIVE if ap.s.armed else mavlink.MAV_STATE_STANDBY,
-            landed_state=ap.s.landed_state,
+            system_status=mavlink.MAV_STATE_ACTIVE if ap.armed else mavlink.MAV_STATE_STANDBY,
+            landed_state=ap.landed_state,
             quat_wxyz=tuple(quat),
             roll_rad=roll,
             pitch_rad=pitch,
@@ -192,7 +192,7 @@ class CompanionService:
             mission_total=total,
             mission_state=mission_state,
             position_valid=bool(nav.position_valid) if nav else False,
-            failsafes=tuple(ap.s.failsafes),
+            failsafes=ap.failsafes,
         )
 
     # -- the loop --------------------------------------------------------------------
@@ -291,4 +291,4 @@ def _link_signing(config: ServiceConfig) -> list[LinkSigning | None]:
 def _custom_mode(ap: FlightAutopilot) -> int:
     from companion.autopilot import MODE_NUMBER
 
-    return MODE_NUMBER.get(ap.s.mode, CUSTOM_MODES["STABILIZE"])
+    return MODE_NUMBER.get(ap.mode, CUSTOM_MODES["STABILIZE"])

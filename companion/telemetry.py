@@ -72,7 +72,7 @@ class ZenohTelemetry:
                     },
                     time_us=t,
                 )
-        mode = (ap.s.mode, ap.s.armed, ap.s.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
+        mode = (ap.mode, ap.armed, ap.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         if mode != self._last_mode or t - self._mode_time_us >= 1_000_000:
             self._last_mode, self._mode_time_us = mode, t
             pub.publish("mode", {"mode": mode[0], "armed": mode[1], "landed": mode[2]}, time_us=t)

@@ -100,13 +100,6 @@ def add_commands(sub) -> None:
     _partial(tune)
 
 
-def _write_text(path: Path, text: str) -> None:
-    try:
-        path.write_text(text)
-    except OSError as error:
-        raise StorageError(path, error) from error
-
-
 def _report(args: argparse.Namespace) -> int:
     from logs.report import write_report
     from logs.review import load_mission

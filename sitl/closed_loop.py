@@ -110,7 +110,7 @@ class PipelineFlight:
         self.arm_when_ready()
         takeoff = (0, 0, 0, 0, 0, 0, alt_m)
         assert self.autopilot.command(mavlink.MAV_CMD_NAV_TAKEOFF, takeoff).accepted
-        assert self.run(40.0, until=lambda f: f.autopilot.s.mode == "guided"), "no take-off"
+        assert self.run(40.0, until=lambda f: f.autopilot.mode == "guided"), "no take-off"
 
     def texts(self) -> list[str]:
         return [e.text for e in self.autopilot.drain_events() if e.kind == "text"]

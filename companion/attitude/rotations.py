@@ -37,10 +37,6 @@ def quat_multiply(p: Quat, q: Quat) -> Quat:
     )
 
 
-def quat_conjugate(q: Quat) -> Quat:
-    return (q[0], -q[1], -q[2], -q[3])
-
-
 def quat_normalize(q: Quat) -> Quat:
     """Unit quaternion with w >= 0 (the same rotation)."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
