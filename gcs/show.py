@@ -46,6 +46,13 @@ def duration_text(seconds: float) -> str:
     return f"{seconds} s"
 
 
+def _utm_text(row) -> str:
+    if row.utm_zone is None:
+        return f"{'-':>8} {'-':>10} {'-':>11}"
+    zone = f"{row.utm_zone} {'north' if row.utm_northern else 'south'}"
+    return f"{zone:>8} {row.utm_easting_m:>10.1f} {row.utm_northing_m:>11.1f}"
+
+
 def summary_text(mission: Mission, summary: MissionSummary, *, fmt: str) -> str:
     ref = summary.reference
     lines = [
@@ -53,13 +60,14 @@ def summary_text(mission: Mission, summary: MissionSummary, *, fmt: str) -> str:
         f"{ref.lat_deg:.7f}, {ref.lon_deg:.7f}, {ref.alt_msl_m:.1f} m above sea level",
         "",
         f"{'seq':>4}  {'command':<20} {'lat_deg':>12} {'lon_deg':>12} {'alt_m':>8} "
-        f"{'above_home_m':>12} {'north_m':>9} {'east_m':>9} {'down_m':>8}",
+        f"{'above_home_m':>12} {'north_m':>9} {'east_m':>9} {'down_m':>8}  "
+        f"{'utm_zone':>8} {'easting_m':>10} {'northing_m':>11}",
     ]
     for row in summary.waypoints:
         lines.append(
             f"{row.seq:>4}  {row.command:<20} {row.lat_deg:>12.7f} {row.lon_deg:>12.7f} "
             f"{_r(row.alt_m):>8.1f} {_r(row.alt_above_home_m):>12.1f} {_r(row.north_m):>9.1f} "
-            f"{_r(row.east_m):>9.1f} {_r(row.down_m):>8.1f}"
+            f"{_r(row.east_m):>9.1f} {_r(row.down_m):>8.1f}  {_utm_text(row)}"
         )
     lines += [
         "",

@@ -9,9 +9,10 @@ back to the planned speed. A leg's time is its straight-line 3-D length at the s
 force, plus the hold (NAV_WAYPOINT param1) or loiter time (NAV_LOITER_TIME param1) at
 its end. Horizontal distances and bearings are geodesics on WGS-84
 (`core.geodesy.distance_bearing`); offsets are local NED about the reference
-(`core.geodesy.geodetic2ned`). Altitudes above mean sea level are used as if they
-were heights above the ellipsoid: the geoid offset is common to every point of a
-mission and cancels in the offsets.
+(`core.geodesy.geodetic2ned`); each waypoint's UTM position is in its own zone
+(`core.utm.geodetic2utm`; None beyond UTM's -80..84 degrees). Altitudes above mean sea
+level are used as if they were heights above the ellipsoid: the geoid offset is common
+to every point of a mission and cancels in the offsets.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from core.mission.model import (
     Mission,
     MissionItem,
 )
+from core.utm import UTM_MAX_LAT_DEG, UTM_MIN_LAT_DEG, geodetic2utm
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,6 +57,10 @@ class WaypointRow:
     north_m: float
     east_m: float
     down_m: float
+    utm_zone: int | None  # 1..60; the UTM fields are None beyond UTM's latitudes
+    utm_northern: bool | None  # the hemisphere (south: 10 000 km false northing)
+    utm_easting_m: float | None
+    utm_northing_m: float | None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -162,6 +168,7 @@ def summarize(mission: Mission, *, speed_m_s: float, home: Home | None = None) -
                 north_m=north_m,
                 east_m=east_m,
                 down_m=down_m,
+                **_utm(target[0], target[1]),
             )
         )
         if position is not None:
@@ -177,6 +184,19 @@ def summarize(mission: Mission, *, speed_m_s: float, home: Home | None = None) -
         total_distance_m=total_distance_m,
         total_duration_s=total_duration_s,
     )
+
+
+def _utm(lat_deg: float, lon_deg: float) -> dict:
+    """The UTM fields of a waypoint row (None beyond UTM's latitudes)."""
+    if not UTM_MIN_LAT_DEG <= lat_deg <= UTM_MAX_LAT_DEG:
+        return dict.fromkeys(("utm_zone", "utm_northern", "utm_easting_m", "utm_northing_m"))
+    point = geodetic2utm(lat_deg, lon_deg)
+    return {
+        "utm_zone": int(point.zone),
+        "utm_northern": bool(point.northern),
+        "utm_easting_m": float(point.easting_m),
+        "utm_northing_m": float(point.northing_m),
+    }
 
 
 def _leg(start, target, to_seq: int, speed_m_s: float, hold_s: float) -> Leg:

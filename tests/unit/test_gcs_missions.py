@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pymap3d
+import pyproj
 import pytest
 from geographiclib.geodesic import Geodesic
 from hypothesis import given, settings
@@ -426,3 +427,26 @@ def test_every_level_has_help():
     for args in ([], ["mission"], ["mission", "show"]):
         result = _run(*args, "--help")
         assert result.returncode == 0 and "usage: quad-gcs" in result.stdout
+
+
+@pytest.mark.parametrize("name", ["ardupilot_sitl.waypoints", "qgc_docs_example.plan"])
+def test_summary_gives_each_waypoint_the_utm_position_pyproj_gives(name):
+    # pyproj (PROJ's exact transverse Mercator) in the zone our rows name
+    summary = summarize(read_mission(DATA / name), speed_m_s=5.0)
+    assert summary.waypoints
+    for row in summary.waypoints:
+        zone = int(row.lon_deg // 6 + 31)  # no Norway/Svalbard exception at these places
+        assert (row.utm_zone, row.utm_northern) == (zone, row.lat_deg >= 0)
+        proj = pyproj.Proj(proj="utm", zone=zone, south=row.lat_deg < 0, ellps="WGS84")
+        easting_m, northing_m = proj(row.lon_deg, row.lat_deg)
+        assert row.utm_easting_m == pytest.approx(easting_m, abs=1e-3)
+        assert row.utm_northing_m == pytest.approx(northing_m, abs=1e-3)
+
+
+def test_show_prints_the_utm_zone_easting_and_northing():
+    result = _run("mission", "show", str(DATA / "ardupilot_sitl.waypoints"))
+    assert result.returncode == 0, result.stderr
+    row = next(line for line in result.stdout.splitlines() if "NAV_TAKEOFF" in line)
+    easting_m, northing_m = pyproj.Proj(proj="utm", zone=55, south=True)(149.16523, -35.363261)
+    assert row.split()[-3:] == ["south", f"{easting_m:.1f}", f"{northing_m:.1f}"]
+    assert row.split()[-4] == "55"
