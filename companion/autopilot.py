@@ -34,6 +34,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.battery import Battery
 from companion.interfaces import CUSTOM_MODES, CommandResult, Event, VehicleStatus
+from companion.params import ParamSpec
+from core.mission.limits import DEFAULT_LIMITS
 from core.mission.plan import (
     MissionItem,
     MissionLimits,
@@ -71,30 +73,56 @@ MODE_NUMBER = {
     "land": CUSTOM_MODES["LAND"],
 }
 
-# name: (default, min, max, description). Registered with the parameter store.
-PARAMS: dict[str, tuple[float, float, float, str]] = {
-    "FS_GCS_ACTION": (1, 0, 3, "GCS link loss: 0 continue, 1 return, 2 hold, 3 land"),
-    "FS_GCS_TIMEOUT": (5.0, 1.0, 120.0, "GCS heartbeat silence before the failsafe, s (wall)"),
-    "FS_GPS_ENABLE": (1, 0, 1, "GPS loss: hold on dead reckoning, land when invalid"),
-    "FS_EST_ENABLE": (1, 0, 1, "estimator divergence: land"),
-    "GF_ENABLE": (1, 0, 1, "geofence: return when outside"),
-    "GF_RADIUS_M": (2000.0, 10.0, 50000.0, "geofence radius about home, m"),
-    "GF_ALT_MAX_M": (120.0, 2.0, 1000.0, "geofence ceiling above home, m"),
-    "BATT_LOW_PCT": (20, 0, 100, "battery percentage for return"),
-    "BATT_CRIT_PCT": (10, 0, 100, "battery percentage for land"),
-    "WPNAV_SPEED": (5.0, 0.5, 15.0, "default horizontal speed, m/s"),
-    "WPNAV_RADIUS": (1.0, 0.2, 50.0, "default acceptance radius, m"),
-    "WPNAV_YAW_MODE": (0, 0, 1, "yaw: 0 hold, 1 face the direction of travel"),
-    "PILOT_SPEED_UP": (2.0, 0.2, 5.0, "climb rate, m/s"),
-    "LAND_SPEED": (0.7, 0.2, 2.0, "final descent rate, m/s"),
-    "RTL_ALT_M": (15.0, 2.0, 120.0, "return altitude above home, m"),
-    "TKOFF_ALT_M": (10.0, 1.0, 120.0, "take-off altitude when a mission has none, m"),
-    "DISARM_DELAY": (10.0, 0.0, 60.0, "auto-disarm after landing or idle on ground, s"),
-    "MIS_MAX_ITEMS": (500, 1, 2000, "most mission items accepted"),
-    "COMPASS_OFS_X": (0.0, -2.0, 2.0, "magnetometer hard-iron offset x, gauss"),
-    "COMPASS_OFS_Y": (0.0, -2.0, 2.0, "magnetometer hard-iron offset y, gauss"),
-    "COMPASS_OFS_Z": (0.0, -2.0, 2.0, "magnetometer hard-iron offset z, gauss"),
-}
+# The autopilot's parameters, registered with the parameter store (companion/params.py:
+# each a typed, validated ParamSpec: the default within its bounds). The vehicle's
+# mission limits default to the ground station's (core/mission/limits.py).
+PARAMS: dict[str, ParamSpec] = {
+    spec.name: spec
+    for spec in (
+        ParamSpec(name="FS_GCS_ACTION", default=1, min=0, max=3,
+                  description="GCS link loss: 0 continue, 1 return, 2 hold, 3 land"),
+        ParamSpec(name="FS_GCS_TIMEOUT", default=5.0, min=1.0, max=120.0,
+                  description="GCS heartbeat silence before the failsafe, s (wall)"),
+        ParamSpec(name="FS_GPS_ENABLE", default=1, min=0, max=1,
+                  description="GPS loss: hold on dead reckoning, land when invalid"),
+        ParamSpec(name="FS_EST_ENABLE", default=1, min=0, max=1,
+                  description="estimator divergence: land"),
+        ParamSpec(name="GF_ENABLE", default=1, min=0, max=1,
+                  description="geofence: return when outside"),
+        ParamSpec(name="GF_RADIUS_M", default=DEFAULT_LIMITS.fence_radius_m, min=10.0, max=50000.0,
+                  description="geofence radius about home, m"),
+        ParamSpec(name="GF_ALT_MAX_M", default=DEFAULT_LIMITS.ceiling_m, min=2.0, max=1000.0,
+                  description="geofence ceiling above home, m"),
+        ParamSpec(name="BATT_LOW_PCT", default=20, min=0, max=100,
+                  description="battery percentage for return"),
+        ParamSpec(name="BATT_CRIT_PCT", default=10, min=0, max=100,
+                  description="battery percentage for land"),
+        ParamSpec(name="WPNAV_SPEED", default=5.0, min=0.5, max=15.0,
+                  description="default horizontal speed, m/s"),
+        ParamSpec(name="WPNAV_RADIUS", default=1.0, min=0.2, max=50.0,
+                  description="default acceptance radius, m"),
+        ParamSpec(name="WPNAV_YAW_MODE", default=0, min=0, max=1,
+                  description="yaw: 0 hold, 1 face the direction of travel"),
+        ParamSpec(name="PILOT_SPEED_UP", default=2.0, min=0.2, max=5.0,
+                  description="climb rate, m/s"),
+        ParamSpec(name="LAND_SPEED", default=0.7, min=0.2, max=2.0,
+                  description="final descent rate, m/s"),
+        ParamSpec(name="RTL_ALT_M", default=15.0, min=2.0, max=120.0,
+                  description="return altitude above home, m"),
+        ParamSpec(name="TKOFF_ALT_M", default=10.0, min=1.0, max=120.0,
+                  description="take-off altitude when a mission has none, m"),
+        ParamSpec(name="DISARM_DELAY", default=10.0, min=0.0, max=60.0,
+                  description="auto-disarm after landing or idle on ground, s"),
+        ParamSpec(name="MIS_MAX_ITEMS", default=DEFAULT_LIMITS.max_items, min=1, max=2000,
+                  description="most mission items accepted"),
+        ParamSpec(name="COMPASS_OFS_X", default=0.0, min=-2.0, max=2.0,
+                  description="magnetometer hard-iron offset x, gauss"),
+        ParamSpec(name="COMPASS_OFS_Y", default=0.0, min=-2.0, max=2.0,
+                  description="magnetometer hard-iron offset y, gauss"),
+        ParamSpec(name="COMPASS_OFS_Z", default=0.0, min=-2.0, max=2.0,
+                  description="magnetometer hard-iron offset z, gauss"),
+    )
+}  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -157,7 +185,7 @@ class FlightAutopilot:
     """Implements `companion.interfaces.Autopilot` over a NavState stream."""
 
     def __init__(self, *, params: dict[str, float] | None = None) -> None:
-        self.p = {k: v[0] for k, v in PARAMS.items()}
+        self.p = {name: spec.default for name, spec in PARAMS.items()}
         self.p.update(params or {})
         self.s = _State()
         self.items: list[MissionItem] = []

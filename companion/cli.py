@@ -219,8 +219,7 @@ def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
     if params_path is not None:
         store = ParamStore(path=params_path)
         for name, value in (("COMPASS_OFS_X", x), ("COMPASS_OFS_Y", y), ("COMPASS_OFS_Z", z)):
-            default, lo, hi, text = PARAMS[name]
-            store.register(name, default=default, min=lo, max=hi, description=text)
+            store.add(PARAMS[name])
             store.set(name, value)
         print(f"quad-companion: saved to {params_path}")
     return 0

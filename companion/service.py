@@ -57,10 +57,8 @@ class CompanionService:
         self.log = log
         self.params = ParamStore(path=config.params_file)
         values = {}
-        for name, (default, lo, hi, text) in PARAMS.items():
-            values[name] = self.params.register(name, default=default, min=lo, max=hi,
-                                                description=text,
-                                                on_change=self._param_changed)  # fmt: skip
+        for name, spec in PARAMS.items():
+            values[name] = self.params.add(spec, on_change=self._param_changed)
         self.autopilot = FlightAutopilot(params=values)
         self.autopilot.status_fn = self.status
         self.pipeline = Pipeline(

@@ -10,29 +10,10 @@ file, the line and the field.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 from core.errors import MissionFileError
+from core.mission.limits import MissionLimits
 from core.mission.model import ABSOLUTE_ALT_FRAMES, Home, Mission
 from core.mission.summary import alt_above_home_m, reference_of, summarize
-
-
-@dataclass(frozen=True, kw_only=True)
-class MissionLimits:
-    """Altitude ceiling above home (m), longest leg (m), most items (home not counted)."""
-
-    ceiling_m: float = 120.0
-    max_leg_m: float = 5000.0
-    max_items: int = 500
-
-    def __post_init__(self) -> None:
-        for name in ("ceiling_m", "max_leg_m"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if not (isinstance(self.max_items, int) and self.max_items >= 1):
-            raise ValueError(f"max_items must be an integer >= 1, got {self.max_items!r}")
 
 
 def check_mission(

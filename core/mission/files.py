@@ -17,8 +17,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from core.errors import MissionFileError
-from core.mission.checks import MissionLimits, check_mission
+from core.mission.checks import check_mission
 from core.mission.formats import plain_csv, qgc_plan, qgc_wpl
+from core.mission.limits import MissionLimits
 from core.mission.model import (
     COMMAND_NAMES,
     DO_CHANGE_SPEED,

@@ -21,6 +21,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from core.errors import MissionFileError
 from core.geodesy import distance_bearing, geodetic2ned
+from core.mission.limits import MissionLimits
 from core.mission.model import (
     ABSOLUTE_ALT_FRAMES,
     DO_CHANGE_SPEED,
@@ -46,13 +47,6 @@ _FIELD_RESULT = {
     "param3": mavlink.MAV_MISSION_INVALID_PARAM3,
     "param4": mavlink.MAV_MISSION_INVALID_PARAM4,
 }
-
-
-@dataclass(frozen=True, kw_only=True)
-class MissionLimits:
-    max_items: int = 500
-    ceiling_m: float = 120.0  # above home
-    fence_radius_m: float = 2000.0  # about home
 
 
 def home_item(items: list[MissionItem]) -> MissionItem | None:

@@ -11,6 +11,7 @@ import math
 
 from core.errors import LinkTimeout, MissionFileError
 from core.mission.files import FORMATS, MissionLimits, read_mission
+from core.mission.limits import DEFAULT_LIMITS
 from core.mission.model import Home
 from core.signing import read_key_file
 from gcs.link import Link
@@ -59,23 +60,23 @@ def mission_file_parent() -> argparse.ArgumentParser:
     parent.add_argument(
         "--ceiling",
         type=positive_float,
-        default=120.0,
+        default=DEFAULT_LIMITS.ceiling_m,
         metavar="M",
-        help="highest altitude above home allowed (default 120 m)",
+        help=f"highest altitude above home allowed (default {DEFAULT_LIMITS.ceiling_m:g} m)",
     )
     parent.add_argument(
         "--max-leg",
         type=positive_float,
-        default=5000.0,
+        default=DEFAULT_LIMITS.max_leg_m,
         metavar="M",
-        help="longest leg allowed (default 5000 m)",
+        help=f"longest leg allowed (default {DEFAULT_LIMITS.max_leg_m:g} m)",
     )
     parent.add_argument(
         "--max-items",
         type=positive_int,
-        default=500,
+        default=DEFAULT_LIMITS.max_items,
         metavar="N",
-        help="most mission items allowed (default 500)",
+        help=f"most mission items allowed (default {DEFAULT_LIMITS.max_items})",
     )
     return parent
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from core.mission.limits import DEFAULT_LIMITS
 from gcs.commands.common import (
     EXIT_OK,
     finite,
@@ -29,9 +30,9 @@ def add_parsers(commands) -> None:
     takeoff.add_argument(
         "--ceiling",
         type=positive_float,
-        default=120.0,
+        default=DEFAULT_LIMITS.ceiling_m,
         metavar="M",
-        help="highest altitude allowed (default 120 m)",
+        help=f"highest altitude allowed (default {DEFAULT_LIMITS.ceiling_m:g} m)",
     )
     link_command(commands, "start", _start, "start the mission (AUTO + MISSION_START)")
     link_command(commands, "hold", _hold, "hold position (LOITER)")
@@ -46,9 +47,9 @@ def add_parsers(commands) -> None:
     goto.add_argument(
         "--ceiling",
         type=positive_float,
-        default=120.0,
+        default=DEFAULT_LIMITS.ceiling_m,
         metavar="M",
-        help="highest altitude allowed (default 120 m)",
+        help=f"highest altitude allowed (default {DEFAULT_LIMITS.ceiling_m:g} m)",
     )
     mode = link_command(commands, "mode", _mode, "set the flight mode (ArduCopter's names)")
     mode.add_argument(
