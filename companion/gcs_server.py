@@ -8,7 +8,7 @@ caller's single-threaded loop; it never blocks:
     server.poll(now_wall_s)   # read and handle everything waiting
     server.tick(now_wall_s)   # events, protocol timeouts, parameter stream, telemetry
 
-What it answers (INTEROP.md): HEARTBEAT at 1 Hz with an ArduCopter identity; telemetry
+What it answers (docs/INTEROP.md): HEARTBEAT at 1 Hz with an ArduCopter identity; telemetry
 streams with per-message intervals (SET_MESSAGE_INTERVAL 511: -1 disables, 0 restores the
 default; GET_MESSAGE_INTERVAL 510); REQUEST_MESSAGE 512 and the legacy
 REQUEST_AUTOPILOT_CAPABILITIES 520 and GET_HOME_POSITION 410; a COMMAND_ACK for every

@@ -43,7 +43,7 @@ the thrust model does not know the wind. Cost: predict about 15 us, update_gps a
 Corrections:
     ``update_gps``    horizontal position (lat/lon -> NED by core.geodesy), horizontal
                       velocity from speed and course over ground ((3.26) with the signs of
-                      NOTES.md), vertical position and, if given, vertical velocity;
+                      docs/SEED_NOTES.md), vertical position and, if given, vertical velocity;
                       R from the receiver profile ((23.1), (23.2) for the seed receiver),
                       scaled up when the fix reports a worse eph/epv than the profile.
     ``update_baro``   altitude through the barometer bias.

@@ -6,7 +6,7 @@ snapshots (SI units; the server converts to MAVLink's scaled integers, once) and
 the `Autopilot` methods below; the autopilot queues `Event`s the server turns into
 STATUSTEXT and MISSION_ITEM_REACHED / MISSION_CURRENT messages.
 
-Identity (INTEROP.md): system 1, component 1, MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA
+Identity (docs/INTEROP.md): system 1, component 1, MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA
 (autopilot 3) so that MAVProxy and MAVSDK both show and set the modes; the custom-mode
 numbers follow ArduCopter's (below).
 """
@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from core.mission.plan import MissionItem
 
-# ArduCopter custom-mode numbers (INTEROP.md) and the companion's mode behind each.
+# ArduCopter custom-mode numbers (docs/INTEROP.md) and the companion's mode behind each.
 CUSTOM_MODES = {
     "STABILIZE": 0,  # standby: on the ground, or level hold without position (not flown)
     "AUTO": 3,  # mission

@@ -89,7 +89,7 @@ def local_position_ned(s: VehicleStatus) -> mavlink.MAVLink_message:
 
 
 def gps_raw_int(s: VehicleStatus) -> mavlink.MAVLink_message:
-    # eph/epv carry the accuracy in cm, as HIL_GPS does (INTEROP.md); h_acc/v_acc in mm.
+    # eph/epv carry the accuracy in cm, as HIL_GPS does (docs/INTEROP.md); h_acc/v_acc in mm.
     return mavlink.MAVLink_gps_raw_int_message(
         s.time_boot_ms * 1000,
         s.gps_fix_type,

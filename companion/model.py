@@ -1,7 +1,7 @@
 """The vehicle model the companion believes in: parameters and the linear model about hover.
 
 This is the companion's own copy of the report's Table A.1 (with the fixes of
-shared/seed/NOTES.md); it never imports the simulator, whose truth (`sim/params.py`) may
+docs/SEED_NOTES.md); it never imports the simulator, whose truth (`sim/params.py`) may
 differ from it as a real vehicle differs from its model.
 
 Linear model about hover (report 3.1, linearised): every rotor turns at the hover speed
@@ -42,14 +42,14 @@ G_MPS2 = 9.81  # Table A.1
 
 @dataclass(frozen=True, kw_only=True)
 class VehicleModel:
-    """Model parameters (report Table A.1, fixed as NOTES.md says). Motor numbering and
+    """Model parameters (report Table A.1, fixed as docs/SEED_NOTES.md says). Motor numbering and
     spin directions: docs/ARCHITECTURE.md."""
 
     mass_kg: float = 2.26
     arm_m: float = 0.338
     inertia_kgm2: tuple[float, float, float] = (0.1274, 0.1221, 0.237)
     angular_damping_nms: tuple[float, float, float] = (0.0194, 0.0194, 0.0)  # beta
-    # Table A.1's "damping in x = 32" is the thrust figure again (NOTES.md); the model
+    # Table A.1's "damping in x = 32" is the thrust figure again (docs/SEED_NOTES.md); the model
     # takes the same documented choice as the simulator's designers, 0.5 N s/m.
     linear_drag_nspm: tuple[float, float, float] = (0.5, 0.5, 0.5)
     motor_gain_rad_s_per_ms: float = 501.5133  # K_w (3.1)
@@ -93,7 +93,7 @@ class VehicleModel:
     @property
     def thrust_coeff_n_per_rad2s2(self) -> float:
         """k_T from the hover facts, m g = 4 k_T w_h^2; Table A.1's b = 0.0189 does not fit
-        them (NOTES.md)."""
+        them (docs/SEED_NOTES.md)."""
         return self.mass_kg * G_MPS2 / (4.0 * self.hover_rotor_rad_s**2)
 
     @property

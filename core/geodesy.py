@@ -83,7 +83,8 @@ def _rotation_ecef2ned(lat_rad: np.ndarray, lon_rad: np.ndarray) -> tuple:
     """Rows of the ECEF -> NED rotation (3.23): north, east, down, each (ex, ey, ez)."""
     sin_lat, cos_lat = np.sin(lat_rad), np.cos(lat_rad)
     sin_lon, cos_lon = np.sin(lon_rad), np.cos(lon_rad)
-    # (3.23): the report labels the rows "y_n, x_n, z_n"; they are North, East, Down (NOTES.md).
+    # (3.23): the report labels the rows "y_n, x_n, z_n"; they are North, East, Down
+    # (docs/SEED_NOTES.md).
     north = (-sin_lat * cos_lon, -sin_lat * sin_lon, cos_lat)
     east = (-sin_lon, cos_lon, 0.0 * lat_rad)
     down = (-cos_lat * cos_lon, -cos_lat * sin_lon, -sin_lat)
@@ -210,7 +211,7 @@ def speed_course2ned(speed_mps, course_deg, down_mps=0.0) -> tuple:
     """GPS ground speed and course over ground -> NED velocity (north, east, down) m/s.
 
     Course is measured clockwise from true north. Report (3.26) loses the signs of the
-    components (it takes square roots); fixed as NOTES.md says:
+    components (it takes square roots); fixed as docs/SEED_NOTES.md says:
     v_N = speed cos(course), v_E = speed sin(course).
     """
     speed = _finite("speed_mps", speed_mps)

@@ -3,7 +3,7 @@
 Follows C. F. F. Karney (2011), "Transverse Mercator with an accuracy of a few
 nanometers", J. Geodesy 85: the forward series, its inverse, and the point scale and
 meridian convergence of its section 4. The report's (21.3) stops at n^3 and has typing errors
-(NOTES.md): alpha_1 ends + 5/16 n^3 (not 5/(16 n^3)), beta_2 = n^2/48 + n^3/15 (not
+(docs/SEED_NOTES.md): alpha_1 ends + 5/16 n^3 (not 5/(16 n^3)), beta_2 = n^2/48 + n^3/15 (not
 1/48 + n^3/48); (21.6) needs cos^2(lambda - lambda_0), not cos^2(lambda). The inverse
 solves the conformal latitude for the geodetic one by Newton's method (as Karney
 does) rather than by the report's delta series, which is less accurate.

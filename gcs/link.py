@@ -17,7 +17,7 @@ VehicleRefused with MAVLink's name and description of the result. A COMMAND_ACK 
 only if it names the command and targets us (or 0).
 
 Flight modes follow ArduCopter's custom-mode numbers, which the companion uses with its
-ArduCopter-style identity (HEARTBEAT autopilot 3, see shared INTEROP.md).
+ArduCopter-style identity (HEARTBEAT autopilot 3, see docs/INTEROP.md).
 
 Signing (docs/SIGNING.md): with `key`, every frame sent is signed (link id: this
 process's id modulo 256 unless `link_id` is given, so that two ground-station processes

@@ -60,7 +60,7 @@ class NedOrigin:
         self._ecef0 = geodetic_to_ecef(lat_deg, lon_deg, alt_m)
         lat, lon = math.radians(lat_deg), math.radians(lon_deg)
         sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
-        # (3.23), rows North, East, Down (NOTES.md: the report labels them y, x, z)
+        # (3.23), rows North, East, Down (docs/SEED_NOTES.md: the report labels them y, x, z)
         self._r = (
             (-sl * co, -sl * so, cl),
             (-so, co, 0.0),

@@ -78,7 +78,7 @@ class GpsReceiver:
         if offset_ned_m is not None:
             pos = [p + o for p, o in zip(pos, offset_ned_m, strict=True)]
         lat, lon, alt = self._origin.ned_to_geodetic(*pos)
-        # (3.24), signs as NOTES.md fixes (3.26): course = atan2(v_E, v_N)
+        # (3.24), signs as docs/SEED_NOTES.md fixes (3.26): course = atan2(v_E, v_N)
         course = math.degrees(math.atan2(vel[1], vel[0])) % 360.0
         return GpsFix(
             time_us=time_us,

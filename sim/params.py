@@ -1,4 +1,4 @@
-"""True parameters of the simulated quad-rotor (report Table A.1, fixed as NOTES.md says).
+"""True parameters of the simulated quad-rotor (report Table A.1, fixed as docs/SEED_NOTES.md says).
 
 These are the simulator's truth. The companion keeps its own model parameters
 (`companion/model.py`), as a flight stack keeps a model of a real vehicle.
@@ -14,7 +14,7 @@ G_MPS2 = 9.81  # Table A.1
 def _hover_thrust_coefficient(mass_kg: float, k_w: float, hover_pulse_ms: float) -> float:
     """k_T such that four motors at the hover pulse hold the vehicle up.
 
-    Table A.1's b = 0.0189209 does not fit the other facts (NOTES.md): hover needs
+    Table A.1's b = 0.0189209 does not fit the other facts (docs/SEED_NOTES.md): hover needs
     m g / 4 = 5.54 N per motor at w = K_w * 1.7 ms = 852.6 rad/s (week 3 notes), so
     k_T = m g / (4 w^2) = 7.6e-6 N/(rad/s)^2; 2.0 ms then gives 30.7 N in all, close to
     the table's "total thrust 32 N".
@@ -32,7 +32,7 @@ class VehicleParams:
     inertia_kgm2: tuple[float, float, float] = (0.1274, 0.1221, 0.237)  # (14.1)
     angular_damping_nms: tuple[float, float, float] = (0.0194, 0.0194, 0.0)  # (14.2)
     # Table A.1's "damping in x = 32" repeats the thrust figure and would cap the speed
-    # at 0.4 m/s (NOTES.md). Chosen instead: 0.5 N s/m, which gives a terminal speed of
+    # at 0.4 m/s (docs/SEED_NOTES.md). Chosen instead: 0.5 N s/m, which gives a terminal speed of
     # about 20 m/s at 30 degrees of tilt, plausible for a 2 kg quad-rotor.
     linear_drag_nspm: tuple[float, float, float] = (0.5, 0.5, 0.5)
     motor_gain_rad_s_per_ms: float = 501.5133  # K_w (3.1)

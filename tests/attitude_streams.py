@@ -1,6 +1,6 @@
 """Synthetic IMU streams with known truth, for the attitude tests (not a test module).
 
-The truth is integrated in quaternions (NOTES.md) with the body rate held over each
+The truth is integrated in quaternions (docs/SEED_NOTES.md) with the body rate held over each
 sample, q[k] = q[k-1] (x) Exp(w[k] dt), the same convention the estimators use; the
 sensors read the truth plus bias and seeded Gaussian noise.
 """

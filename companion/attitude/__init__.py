@@ -21,8 +21,9 @@ from companion.attitude.static_kf import StaticKalmanFilter, StaticKfParams
 
 # The companion's default: the best tilt in closed-loop flight with its flight settings
 # (companion/pipeline.py: 1.36 deg on the seed sensors, 0.88 modern, VQF 3.9 / 4.1).
-# The flight-robust EKF that bench/estimators.py ranked first was withdrawn until it
-# flies the closed-loop hover test (see git log for 47cdb58).
+# The flight-robust EKF, which bench/estimators.py ranks first, flies again since cd350ed
+# (the closed-loop hover test, the SITL survey: docs/SITL.md), with the best attitude and
+# the highest cost per IMU sample; cf1 stays the default.
 DEFAULT_ESTIMATOR = "cf1"
 
 ESTIMATORS: dict[str, type[AttitudeEstimator]] = {

@@ -1,6 +1,6 @@
 """One angle of a complementary filter, Tustin-discretised, with angle wrap.
 
-The continuous filter (4.13, with the sign NOTES.md corrects) is
+The continuous filter (4.13, with the sign docs/SEED_NOTES.md corrects) is
 
     d(theta)/dt = w + Kp e + I,   dI/dt = Ki e,   e = theta_a - theta,
 

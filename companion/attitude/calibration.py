@@ -2,7 +2,7 @@
 
 - ``gyro_bias_from_rest``: the gyro bias and noise from a rest period (19.2, 19.5).
 - ``accel_six_position``: accelerometer bias and sensitivity from six static positions
-  (16.1, 16.2, with the bias fix of NOTES.md).
+  (16.1, 16.2, with the bias fix of docs/SEED_NOTES.md).
 - ``noise_from_rest``: the measurement variances R from rest data (6.3, 19.3, 19.4).
 - ``mag_hard_iron``: the magnetometer's hard-iron offset from a rotation (not in the
   report, which neglects it; an uncalibrated offset turns into a heading error).
@@ -72,7 +72,7 @@ def accel_six_position(position_means, *, g_mps2: float = 9.81) -> AccelCalibrat
     the resting pose of an FRD vehicle, reading about (0, 0, -g)).
 
     (16.1) S_xx = (a_x2 - a_x4) / 2, S_yy = (a_y1 - a_y3) / 2, S_zz = (a_z5 - a_z6) / 2.
-    (16.2) as printed uses a_x for B_y and B_z (NOTES.md); each axis's bias is the mean
+    (16.2) as printed uses a_x for B_y and B_z (docs/SEED_NOTES.md); each axis's bias is the mean
     of that axis in the four positions where it is horizontal:
     B_x = mean(a_x1, a_x3, a_x5, a_x6), B_y = mean(a_y2, a_y4, a_y5, a_y6),
     B_z = mean(a_z1, a_z2, a_z3, a_z4).

@@ -1,11 +1,11 @@
-"""Second-order complementary filter (4.8-4.16, E.1.2, with NOTES.md's fixes).
+"""Second-order complementary filter (4.8-4.16, E.1.2, with docs/SEED_NOTES.md's fixes).
 
 Per angle: d(theta)/dt = w + (Kp + Ki/s)(theta_a - theta) (4.13 with the corrected
 sign), Tustin-discretised (axis.ComplementaryAxis, the same transfer function as 4.16).
 The integral term converges to minus a constant gyro bias, so this filter removes it
 (the reason 4.1.3 gives for it). Roll and pitch use the accelerometer tilt (3.17), yaw
 the tilt-compensated magnetic heading, each with the gyro's Euler-angle rates (3.19).
-E.1.2 filters roll with the pitch gyro (a copy error, NOTES.md): here each angle uses
+E.1.2 filters roll with the pitch gyro (a copy error, docs/SEED_NOTES.md): here each angle uses
 its own rate.
 
 The reported gyro bias is the integral terms mapped from Euler-angle rates back to body

@@ -156,7 +156,7 @@ def tilt_from_accel(ax: float, ay: float, az: float) -> tuple[float, float]:
 def magnetic_heading(mx: float, my: float, mz: float, roll_rad: float, pitch_rad: float) -> float:
     """Tilt-compensated heading of the body x axis from magnetic north, rad.
 
-    Replaces (3.20)-(3.21) (garbled, and with north on body y; NOTES.md): level the
+    Replaces (3.20)-(3.21) (garbled, and with north on body y; docs/SEED_NOTES.md): level the
     measured field with the estimated roll and pitch, h = Ry(pitch) Rx(roll) m, then
     h = Rz(yaw)^T [B_h, 0, B_v], so yaw = atan2(-h_y, h_x). Only the field's horizontal
     direction matters: any unit, any inclination.

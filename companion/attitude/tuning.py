@@ -192,7 +192,7 @@ def fit_cf2_least_squares(theta_a, rate, reference, dt_s: float) -> LeastSquares
     (4.17, 4.18) and e = theta_a - theta_ref, by least squares (4.19).
 
     As printed, (4.18) writes A_f with (w_g - theta_p) and B_f = theta_p' - w_g with the
-    wrong sign; NOTES.md: A_f = [e, int e dt] and B_f = d(theta_p)/dt - w. The integral
+    wrong sign; docs/SEED_NOTES.md: A_f = [e, int e dt] and B_f = d(theta_p)/dt - w. The integral
     starts at an unknown value (the gyro bias at t = 0), so a constant column is added.
     The equation is taken between samples, as the trapezoidal rule (Tustin) does:
     (theta_p[k+1] - theta_p[k]) / Ts - mean(w) = Kp mean(e) + Ki mean(int e) + c, with the

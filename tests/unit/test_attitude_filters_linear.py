@@ -28,7 +28,7 @@ def pitch_only_inputs(n=3000, dt=0.004, seed=0):
 def test_first_order_filter_is_the_tustin_difference_equation_4_7():
     dt, tau = 0.004, 0.468
     theta_a, w, accel, gyro = pitch_only_inputs(dt=dt)
-    # (4.7) corrected (NOTES.md): (Ts + 2 tau) th[k] = Ts (a[k] + a[k-1])
+    # (4.7) corrected (docs/SEED_NOTES.md): (Ts + 2 tau) th[k] = Ts (a[k] + a[k-1])
     #   + tau Ts (w[k] + w[k-1]) - (Ts - 2 tau) th[k-1]
     den = [dt + 2 * tau, dt - 2 * tau]
     expected = lfilter([dt, dt], den, theta_a) + lfilter([tau * dt, tau * dt], den, w)

@@ -45,7 +45,7 @@ def perturbed(mass_factor: float, inertia_factor: float) -> VehicleModel:
 
 # ----------------------------------------------------------------------------- model
 def test_model_derives_thrust_coefficient_from_hover_facts():
-    # NOTES.md: m g / 4 at w = K_w * 1.7 ms gives k_T = 7.6e-6 N/(rad/s)^2
+    # docs/SEED_NOTES.md: m g / 4 at w = K_w * 1.7 ms gives k_T = 7.6e-6 N/(rad/s)^2
     assert MODEL.thrust_coeff_n_per_rad2s2 == pytest.approx(7.625e-6, rel=1e-3)
     assert perturbed(1.2, 1.0).thrust_coeff_n_per_rad2s2 == pytest.approx(
         MODEL.thrust_coeff_n_per_rad2s2

@@ -18,7 +18,8 @@ def test_thrust_coefficient_is_derived_from_hover_facts_not_table_b():
     p = VehicleParams()
     assert p.thrust_coeff_n_per_rad2s2 == pytest.approx(7.625e-6, rel=1e-3)
     full_thrust = 4 * p.thrust_coeff_n_per_rad2s2 * (p.motor_gain_rad_s_per_ms * 2.0) ** 2
-    assert full_thrust == pytest.approx(30.7, abs=0.1)  # NOTES.md, close to Table A.1's 32 N
+    # docs/SEED_NOTES.md: close to Table A.1's 32 N
+    assert full_thrust == pytest.approx(30.7, abs=0.1)
     assert p.hover_pulse_ms == pytest.approx(1.7)
 
 
