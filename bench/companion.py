@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 # bench/ holds scripts named like our packages (sitl.py, companion.py): the
 # repository goes first on the path so that the packages are found
@@ -37,7 +38,9 @@ def in_process(estimator: str) -> dict:
     f.heartbeats = True
     f.take_off(10.0)
     lat, lon, _ = ned2geodetic(60.0, 0.0, 0.0, *f.autopilot.home)
-    f.autopilot.command(192, (0, 0, 0, 0, float(lat), float(lon), 10.0), frame=6)
+    goto = (0, 0, 0, 0, float(lat), float(lon), 10.0)
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    f.autopilot.command(mavlink.MAV_CMD_DO_REPOSITION, goto, frame=frame)
     times = []
     pl, veh = f.pipeline, f.vehicle
     for _ in range(250 * 30):

@@ -16,19 +16,21 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from pymavlink.dialects.v20 import ardupilotmega as copter  # ArduCopter's COPTER_MODE
 from pymavlink.dialects.v20 import common as mavlink
 
 from core.mission.plan import MissionItem
 
 # ArduCopter custom-mode numbers (docs/INTEROP.md) and the companion's mode behind each.
 CUSTOM_MODES = {
-    "STABILIZE": 0,  # standby: on the ground, or level hold without position (not flown)
-    "AUTO": 3,  # mission
-    "GUIDED": 4,  # take-off and go-to (reposition)
-    "LOITER": 5,  # hold
-    "RTL": 6,  # return
-    "LAND": 9,  # land
-    "BRAKE": 17,  # hold (MAVSDK's hold asks for BRAKE)
+    # standby: on the ground, or level hold without position (not flown)
+    "STABILIZE": copter.COPTER_MODE_STABILIZE,
+    "AUTO": copter.COPTER_MODE_AUTO,  # mission
+    "GUIDED": copter.COPTER_MODE_GUIDED,  # take-off and go-to (reposition)
+    "LOITER": copter.COPTER_MODE_LOITER,  # hold
+    "RTL": copter.COPTER_MODE_RTL,  # return
+    "LAND": copter.COPTER_MODE_LAND,  # land
+    "BRAKE": copter.COPTER_MODE_BRAKE,  # hold (MAVSDK's hold asks for BRAKE)
 }
 
 

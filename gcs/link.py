@@ -53,41 +53,14 @@ FORCE_DISARM_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the chec
 
 # The modes `quad-gcs mode` can set (ArduCopter's numbers).
 SETTABLE_MODES = {
-    "STABILIZE": 0,
-    "AUTO": 3,
-    "GUIDED": 4,
-    "LOITER": 5,
-    "RTL": 6,
-    "LAND": 9,
-    "BRAKE": 17,
+    name: getattr(mavlink2, f"COPTER_MODE_{name}")
+    for name in ("STABILIZE", "AUTO", "GUIDED", "LOITER", "RTL", "LAND", "BRAKE")
 }
-# Every ArduCopter mode name, for display.
+# Every ArduCopter mode name, for display (pymavlink's COPTER_MODE enum).
 ARDUCOPTER_MODE_NAMES = {
-    0: "STABILIZE",
-    1: "ACRO",
-    2: "ALT_HOLD",
-    3: "AUTO",
-    4: "GUIDED",
-    5: "LOITER",
-    6: "RTL",
-    7: "CIRCLE",
-    9: "LAND",
-    11: "DRIFT",
-    13: "SPORT",
-    14: "FLIP",
-    15: "AUTOTUNE",
-    16: "POSHOLD",
-    17: "BRAKE",
-    18: "THROW",
-    19: "AVOID_ADSB",
-    20: "GUIDED_NOGPS",
-    21: "SMART_RTL",
-    22: "FLOWHOLD",
-    23: "FOLLOW",
-    24: "ZIGZAG",
-    25: "SYSTEMID",
-    26: "AUTOROTATE",
-    27: "AUTO_RTL",
+    value: entry.name.removeprefix("COPTER_MODE_")
+    for value, entry in mavlink2.enums["COPTER_MODE"].items()
+    if entry.name != "COPTER_MODE_ENUM_END"
 }
 
 
