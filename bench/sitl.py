@@ -7,41 +7,65 @@ Estimator rows: the default survey with each estimator (at ``--table-imu-hz``), 
 mission figures of the summary. JSON: a list of rows with ``kind`` ("speed" or
 "estimator"), ``imu_hz``, ``speedup`` and the summary fields.
 
+With ``--profile``: where a lockstep step's wall time and CPU go, per process. From the
+first speed row (unprofiled): each process's CPU (user and system, from /proc) and its
+context switches over the flight, per simulated step: ``wakeups`` are voluntary switches
+(it slept on a socket and was woken), ``preempted`` involuntary ones. Then one more
+flight at the same rate under cProfile (``quad-sitl run --profile``; slower, so only its
+shares count): the functions with the most own time in the simulator, the companion and
+the recorder.
+
     python bench/sitl.py [--imu-hz 250 50] [--estimators ...] [--table-imu-hz 250]
-                         [--gps-profile modern] [--json FILE]
+                         [--gps-profile modern] [--profile] [--json FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
+import os
+import pstats
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-# bench/ holds scripts named like our packages (sitl.py, companion.py): the
-# repository goes first on the path so that the packages are found
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-
-from sitl import api  # noqa: E402
-
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
 TARGET_SPEEDUP_250HZ = 20.0
 
 
-def one_run(*, imu_hz: float, estimator: str | None, gps_profile: str, seed: int) -> dict:
-    """One default survey; ``estimator`` None: quad-sitl's default."""
+PROFILED = ("sim", "companion", "recorder")
+TOP_FUNCTIONS = 12
+
+
+def one_run(
+    *,
+    imu_hz: float,
+    estimator: str | None,
+    gps_profile: str,
+    seed: int,
+    extra: tuple[str, ...] = (),
+    profile_dir: Path | None = None,
+) -> dict:
+    """One default survey; ``estimator`` None: quad-sitl's default; ``profile_dir``: under
+    cProfile, the statistics left there."""
     with tempfile.TemporaryDirectory(prefix="bench_sitl_") as tmp:
-        try:
-            summary = api.fly(
-                Path(tmp), "--quiet", "--imu-hz", f"{imu_hz:g}",
-                *(["--estimator", estimator] if estimator else []),
-                "--gps-profile", gps_profile, "--seed", str(seed),
-            )  # fmt: skip
-        except api.SitlRunError as exc:
+        summary_path = Path(tmp) / "summary.json"
+        profile = ["--profile", str(profile_dir)] if profile_dir is not None else []
+        result = subprocess.run(
+            [sys.executable, "-m", "sitl.cli", "run", "--quiet", "--no-report",
+             "--imu-hz", f"{imu_hz:g}", *(["--estimator", estimator] if estimator else []),
+             "--gps-profile", gps_profile, "--seed", str(seed), *extra, *profile,
+             "--out", str(Path(tmp) / "run"), "--summary-json", str(summary_path)],
+            capture_output=True, text=True, cwd=REPO, timeout=1800,
+        )  # fmt: skip
+        if not summary_path.exists():
             return {"imu_hz": imu_hz, "estimator": estimator or "default", "completed": False,
-                    "reason": str(exc).strip()[-300:], "speedup": None}  # fmt: skip
+                    "reason": (result.stderr or result.stdout).strip()[-300:],
+                    "speedup": None}  # fmt: skip
+        summary = json.loads(summary_path.read_text())
     summary["imu_hz"] = imu_hz
     return summary
 
@@ -74,6 +98,66 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def usage_table(row: dict) -> str:
+    """Per process, per simulated step: CPU (user, system), wake-ups, preemptions."""
+    steps = (row.get("sim_time_s") or 0.0) * row["imu_hz"]
+    usage = row.get("process_usage") or {}
+    if steps <= 0 or not usage:
+        return "no process usage in the summary"
+    wall_us = row["wall_time_s"] / steps * 1e6
+    lines = [
+        f"per simulated step ({steps:.0f} steps, wall {wall_us:.0f} us/step, "
+        f"load average {os.getloadavg()[0]:.2f}):",
+        f"{'process':10} {'CPU us':>7} {'user':>6} {'sys':>6} {'of wall':>7} "
+        f"{'wakeups':>7} {'preempted':>9}",
+    ]
+    for role, u in sorted(usage.items(), key=lambda kv: -(kv[1]["user_s"] + kv[1]["sys_s"])):
+        cpu_us = (u["user_s"] + u["sys_s"]) / steps * 1e6
+        lines.append(
+            f"{role:10} {cpu_us:7.0f} {u['user_s'] / steps * 1e6:6.0f} "
+            f"{u['sys_s'] / steps * 1e6:6.0f} {cpu_us / wall_us:6.0%} "
+            f"{u['wakeups'] / steps:7.2f} {u['preempted'] / steps:9.2f}"
+        )
+    return "\n".join(lines)
+
+
+def top_functions(path: Path, steps: float, n: int = TOP_FUNCTIONS) -> tuple[str, list[dict]]:
+    """The functions with the most own time in one cProfile file: text and rows."""
+    stats = pstats.Stats(str(path), stream=io.StringIO())
+    total_s = stats.total_tt
+    rows = []
+    for (file, line, name), (_, calls, own_s, cum_s, _) in stats.stats.items():
+        where = f"{Path(file).name}:{line}({name})" if line else name
+        rows.append({"function": where, "calls": calls, "own_s": own_s, "cum_s": cum_s})
+    rows.sort(key=lambda r: -r["own_s"])
+    lines = [f"{path.stem}: {total_s:.1f} s profiled, {total_s / steps * 1e6:.0f} us/step",
+             f"  {'own %':>6} {'own us/step':>11} {'calls/step':>10}  function"]  # fmt: skip
+    for r in rows[:n]:
+        lines.append(f"  {r['own_s'] / total_s:6.1%} {r['own_s'] / steps * 1e6:11.1f} "
+                     f"{r['calls'] / steps:10.2f}  {r['function']}")  # fmt: skip
+    return "\n".join(lines), rows[:n]
+
+
+def profile_run(args: argparse.Namespace, imu_hz: float) -> dict:
+    """One more speed flight under cProfile: the top functions of each process."""
+    with tempfile.TemporaryDirectory(prefix="bench_sitl_prof_") as tmp:
+        prof_dir = Path(tmp) / "prof"
+        row = one_run(imu_hz=imu_hz, estimator="cf1", gps_profile=args.gps_profile,
+                      seed=args.seed, extra=tuple(args.sitl_arg), profile_dir=prof_dir)  # fmt: skip
+        steps = max((row.get("sim_time_s") or 0.0) * imu_hz, 1.0)
+        found = {}
+        for name in PROFILED:
+            path = prof_dir / f"{name}.prof"
+            if path.exists():
+                text, rows = top_functions(path, steps)
+                print(text, flush=True)
+                found[name] = rows
+            else:
+                print(f"{name}: no profile written", flush=True)
+    return {"kind": "profile", "imu_hz": imu_hz, "speedup": row.get("speedup"),
+            "completed": row.get("completed"), "top_functions": found}  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -97,20 +181,43 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--gps-profile", default="modern", choices=("modern", "seed"))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=1, help="speed runs per rate (median kept)")
+    ap.add_argument(
+        "--profile", action="store_true", help="where a step's time goes, per process (see above)"
+    )
+    ap.add_argument(
+        "--sitl-arg",
+        action="append",
+        default=[],
+        metavar="ARG",
+        help="one more argument for every quad-sitl run, repeatable "
+        "(e.g. --sitl-arg=--lockstep-per-sample)",
+    )
     ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)  # fmt: skip
     rows = []
+    extra = tuple(args.sitl_arg)
+    print(f"load average {os.getloadavg()[0]:.2f} at start", flush=True)
     for imu_hz in args.imu_hz:
-        row = one_run(imu_hz=imu_hz, estimator="cf1", gps_profile=args.gps_profile,
-                      seed=args.seed)  # fmt: skip
+        runs = [one_run(imu_hz=imu_hz, estimator="cf1", gps_profile=args.gps_profile,
+                        seed=args.seed, extra=extra) for _ in range(args.repeats)]  # fmt: skip
+        done = sorted((r for r in runs if r.get("speedup") is not None),
+                      key=lambda r: r["speedup"])  # fmt: skip
+        row = done[len(done) // 2] if done else runs[0]
+        row["speedup_runs"] = [r.get("speedup") for r in runs]
         rows.append({"kind": "speed", **row})
-        print(f"speed: {imu_hz:g} Hz -> {_f(row.get('speedup'), 1)}x", flush=True)
+        print(f"speed: {imu_hz:g} Hz -> {_f(row.get('speedup'), 1)}x "
+              f"(runs {' '.join(_f(r.get('speedup'), 1) for r in runs)})", flush=True)  # fmt: skip
+        if args.profile and imu_hz == args.imu_hz[0]:
+            print(usage_table(row), flush=True)
+    if args.profile:
+        rows.append(profile_run(args, args.imu_hz[0]))
     for estimator in args.estimators:
         row = one_run(imu_hz=args.table_imu_hz, estimator=estimator,
-                      gps_profile=args.gps_profile, seed=args.seed)  # fmt: skip
+                      gps_profile=args.gps_profile, seed=args.seed, extra=extra)  # fmt: skip
         rows.append({"kind": "estimator", **row})
         print(f"estimator: {estimator} done", flush=True)
-    print(table(rows))
+    print(table([r for r in rows if r["kind"] != "profile"]))
     at_250 = [r["speedup"] for r in rows if r["kind"] == "speed" and r["imu_hz"] == 250.0]
     if at_250 and at_250[0] is not None:
         verdict = "meets" if at_250[0] >= TARGET_SPEEDUP_250HZ else "misses"

@@ -198,6 +198,13 @@ def build_parser() -> argparse.ArgumentParser:
         f"{FLEET_CLEARANCE_M:g} m, so that no two planned paths come closer than that)",
     )
     run.add_argument(
+        "--profile",
+        type=Path,
+        metavar="DIR",
+        help="run the recorder, simulators and companions under cProfile, their statistics "
+        "written to DIR/NAME.prof when they stop (slower: for where the time goes, not speed)",
+    )
+    run.add_argument(
         "--summary-json", type=Path, metavar="FILE", help="also write the summary as JSON to FILE"
     )
     run.add_argument("--quiet", action="store_true", help="print only the summary")
@@ -319,6 +326,7 @@ def _run(args: argparse.Namespace) -> int:
             mission_path=mission_path,
             autostart_s=args.autostart,
             spacing_m=spacing_m,
+            profile_dir=args.profile.resolve() if args.profile is not None else None,
         ),
         mission_path=mission_path,
         max_sim_s=args.max_sim_time or planned_max_sim_s(mission, start_s),

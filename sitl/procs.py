@@ -32,9 +32,43 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def python_command(module: str, *args: str) -> list[str]:
-    """``python -m module args``, with this interpreter (the project's virtualenv)."""
+def python_command(module: str, *args: str, profile: Path | None = None) -> list[str]:
+    """``python -m module args``, with this interpreter (the project's virtualenv);
+    with ``profile``, under cProfile, its statistics written there when it exits."""
+    if profile is not None:
+        return [sys.executable, "-m", "cProfile", "-o", str(profile), "-m", module, *args]
     return [sys.executable, "-m", module, *args]
+
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def proc_usage(pid: int) -> dict[str, float] | None:
+    """CPU seconds (user, system) and context switches of a process, from /proc (Linux).
+
+    ``wakeups``: voluntary switches (it slept, then was woken); ``preempted``: involuntary
+    ones (another runnable process took its CPU). None when the process is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    switches = dict(
+        line.split(":", 1) for line in status.splitlines() if line.endswith(tuple("0123456789"))
+    )
+    return {
+        "user_s": int(stat[11]) / CLK_TCK,
+        "sys_s": int(stat[12]) / CLK_TCK,
+        "wakeups": float(switches.get("voluntary_ctxt_switches", 0)),
+        "preempted": float(switches.get("nonvoluntary_ctxt_switches", 0)),
+    }
+
+
+def usage_between(before: dict | None, after: dict | None) -> dict[str, float] | None:
+    """What a process used between two ``proc_usage`` readings."""
+    if before is None or after is None:
+        return None
+    return {k: after[k] - before[k] for k in after}
 
 
 class Child:

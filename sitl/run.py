@@ -19,6 +19,7 @@ ends by ``max_sim_s`` of simulated time at the latest.
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import threading
@@ -29,7 +30,7 @@ from pathlib import Path
 
 from core.signing import read_key_file
 from sitl.keeper import LinkKeeper
-from sitl.procs import Child, python_command
+from sitl.procs import Child, proc_usage, python_command, usage_between
 from sitl.stack import Stack, StackConfig, VehicleProcs
 
 ARM_AFTER_S = 10.0  # simulated seconds of sensor data before the first arming
@@ -75,6 +76,7 @@ class VehicleOutcome:
     east_offset_m: float = 0.0  # of its home and mission from the first vehicle's
     seed: int = 0  # its simulator's
     harness: dict = field(default_factory=dict)  # what the relay and the injector counted
+    usage: dict = field(default_factory=dict)  # per process over the flight: CPU, switches
 
 
 class VehicleFlight:
@@ -116,14 +118,39 @@ class VehicleFlight:
         self._state_since_wall = time.monotonic()
         self._landed_seen_wall: float | None = None
         self.state = "waiting"
+        self._usage0: dict[str, dict | None] = {}
+        self._fly_usage: dict | None = None  # the last reading of the running quad-gcs
         if config.autostart_s is not None:
-            self._flight_start = (time.monotonic(), self.sim_time_s)
+            self._begin_flight()
             self._start_keeper("harness: the companion starts the mission itself at "
                                f"t={config.autostart_s:g} s; watching")  # fmt: skip
 
     @property
     def sim_time_s(self) -> float:
         return self.procs.watch.sim_time_s if self.procs.watch is not None else 0.0
+
+    def _processes(self) -> dict[str, int]:
+        """The processes whose use the summary gives: role -> pid."""
+        procs, stack = self.procs, self.stack
+        pids = {"sim": procs.sim.pid, "harness": os.getpid()}
+        if procs.companion is not None:
+            pids["companion"] = procs.companion.pid
+        if stack.recorder is not None:
+            pids["recorder"] = stack.recorder.pid
+        return pids
+
+    def _begin_flight(self) -> None:
+        self._flight_start = (time.monotonic(), self.sim_time_s)
+        self._usage0 = {role: proc_usage(pid) for role, pid in self._processes().items()}
+
+    def _end_usage(self) -> None:
+        """CPU seconds and context switches of each process over the flight."""
+        for role, pid in self._processes().items():
+            used = usage_between(self._usage0.get(role), proc_usage(pid))
+            if used is not None:
+                self.outcome.usage[role] = used
+        if self._fly_usage is not None:
+            self.outcome.usage["gcs"] = self._fly_usage
 
     def _enter(self, state: str) -> None:
         self.state = state
@@ -136,6 +163,7 @@ class VehicleFlight:
             wall0, sim0 = self._flight_start
             self.outcome.flight_wall_s = time.monotonic() - wall0
             self.outcome.flight_sim_s = self.sim_time_s - sim0
+            self._end_usage()
         self.done = True
         self.state = "done"
 
@@ -156,7 +184,8 @@ class VehicleFlight:
             "fly", str(self.outcome.mission_path),
         )  # fmt: skip
         if self._flight_start is None:
-            self._flight_start = (time.monotonic(), self.sim_time_s)
+            self._begin_flight()
+        self._fly_usage = None
         self.fly = Child(
             name, args, log_path=self.stack.config.out_dir / f"{name}.log", echo=self._echo
         )
@@ -232,6 +261,7 @@ class VehicleFlight:
     def _poll_flying(self) -> None:
         code = self.fly.returncode
         if code is None:
+            self._fly_usage = proc_usage(self.fly.pid) or self._fly_usage
             return
         self.fly.stop()  # reap the output thread
         self.outcome.gcs_exit_code = code

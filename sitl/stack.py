@@ -60,6 +60,11 @@ class StackConfig:
     unsigned_urls: tuple[str, ...] = ()  # with key_path: extra_gcs_urls left unsigned
     mag_calibration: bool = True  # calibrate each compass before its companion starts
     spacing_m: float = 0.0  # vehicle k takes off k x spacing_m east, its mission moved too
+    profile_dir: Path | None = None  # run the recorder, simulators, companions under cProfile
+
+    def profile(self, name: str) -> Path | None:
+        """Where process `name` writes its cProfile statistics (None: not profiled)."""
+        return None if self.profile_dir is None else self.profile_dir / f"{name}.prof"
 
     def params(self) -> dict[str, float]:
         """The companion parameters the harness sets (the rest keep their defaults)."""
@@ -133,6 +138,8 @@ class Stack:
     def _start(self) -> None:
         cfg = self.config
         cfg.out_dir.mkdir(parents=True, exist_ok=True)
+        if cfg.profile_dir is not None:
+            cfg.profile_dir.mkdir(parents=True, exist_ok=True)
         self.zenoh_endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.recorder = Child(
             "recorder",
@@ -143,6 +150,7 @@ class Stack:
                 "--meta", f"sensor_profile={cfg.sensor_profile}",
                 "--meta", f"gps_profile={cfg.gps_profile}",
                 "--meta", f"faults={' '.join(cfg.faults.specs) or 'none'}",
+                profile=cfg.profile("recorder"),
             ),
             log_path=cfg.out_dir / "recorder.log",
         )  # fmt: skip
@@ -190,7 +198,11 @@ class Stack:
                           mission_path)  # fmt: skip
         sim = Child(
             f"sim{suffix}",
-            python_command("sim.cli", *self._sim_args(vehicle_id, cfg.seed + index, east_m)),
+            python_command(
+                "sim.cli",
+                *self._sim_args(vehicle_id, cfg.seed + index, east_m),
+                profile=cfg.profile(f"sim{suffix}"),
+            ),
             log_path=cfg.out_dir / f"sim{suffix}.log",
         )
         procs = VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim, seed=cfg.seed + index,
@@ -266,7 +278,9 @@ class Stack:
             companion_args += ["--params", str(params_path)]
         procs.companion = Child(
             f"companion{suffix}",
-            python_command("companion.cli", *companion_args),
+            python_command(
+                "companion.cli", *companion_args, profile=cfg.profile(f"companion{suffix}")
+            ),
             log_path=cfg.out_dir / f"companion{suffix}.log",
         )
 

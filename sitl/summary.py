@@ -229,6 +229,7 @@ def vehicle_summary(
         "compass_offset_gauss": outcome.compass_offset_gauss,
         "sim_behind_real_time_s": outcome.sim_behind_real_time_s,
         "harness": outcome.harness,
+        "process_usage": outcome.usage,
         "estimator": stack.estimator,
         "sensor_profile": stack.sensor_profile,
         "gps_profile": stack.gps_profile,
