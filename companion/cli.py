@@ -85,6 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
         "(MAVSDK cannot sign); repeatable, each must be one of the --gcs URLs",
     )
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument(
+        "--lockstep-per-sample",
+        action="store_true",
+        help="answer the simulator at every sensor sample (it then waits at every step); "
+        "by default only the control steps are answered, the control period announced to "
+        "the simulator, which streams the samples between (the same flight, fewer round trips)",
+    )
     add_zenoh_arguments(p, publishes="internal telemetry")
     p.add_argument(
         "--mission",
@@ -156,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
         autostart_s=args.autostart,
         signing_key=signing_key,
         unsigned_urls=tuple(args.unsigned_link),
+        lockstep_per_sample=args.lockstep_per_sample,
     )
     try:
         if not args.no_zenoh:

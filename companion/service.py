@@ -46,6 +46,7 @@ class ServiceConfig:
     telemetry: ZenohTelemetry | None = None  # called (service, imu) after every step
     signing_key: SigningKey | None = None  # sign the ground-station links (docs/SIGNING.md)
     unsigned_urls: tuple[str, ...] = ()  # ... except these of gcs_urls
+    lockstep_per_sample: bool = False  # answer every sample, not only the control steps
 
 
 class CompanionService:
@@ -66,7 +67,10 @@ class CompanionService:
                            declination_deg=config.declination_deg),
             autopilot=self.autopilot,
         )  # fmt: skip
-        self.link = VehicleLink(config.sim_url)
+        period_us = round(self.pipeline.config.control_period_s * 1e6)
+        self.link = VehicleLink(
+            config.sim_url, answer_period_us=None if config.lockstep_per_sample else period_us
+        )
         self.signing = _link_signing(config)
         self.gcs = GcsServer(
             self.autopilot,
@@ -226,10 +230,13 @@ class CompanionService:
                 last_hello = now
             ready, _, _ = select.select(socks, [], [], 0.02)
             if link.sock in ready:
+                pipeline = self.pipeline
                 for imu, gps_reading, sonar in link.receive():
                     t0 = time.perf_counter()
-                    pulses = self.pipeline.step(imu, gps_reading, sonar, wall_time_s=now)
-                    link.send(imu.time_us, pulses)
+                    controls = pipeline.control_count
+                    pulses = pipeline.step(imu, gps_reading, sonar, wall_time_s=now)
+                    if link.answer_due(imu.time_us, control=pipeline.control_count != controls):
+                        link.send(imu.time_us, pulses)
                     self.step_us.append((time.perf_counter() - t0) * 1e6)
                     self.samples += 1
                     self._autostart()

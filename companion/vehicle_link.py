@@ -5,6 +5,14 @@ Out: HIL_ACTUATOR_CONTROLS stamped with the sensor time it answers, motors 1..4 
 fraction of the pulse range, the armed flag in `mode`, lockstep flag set.
 HIL_STATE_QUATERNION (truth) is ignored: the flight stack never sees truth.
 
+Batched lockstep (docs/SITL.md): with `answer_period_us`, the hello carries a
+MESSAGE_INTERVAL saying that HIL_ACTUATOR_CONTROLS comes every `answer_period_us` of
+sensor time (the control period), and only these samples are answered: a control step,
+and any sample at or past the last answer + the period (the simulator waits exactly
+there, and streams the samples between). The pulses change only at control steps, so
+the simulator flies the same commands as when every sample is answered. Without it
+(the per-sample lockstep) every sample is answered and no period is announced.
+
 MAVLink's scaled integers (1e-7 deg, mm, cm/s, cdeg) are converted by `core.mavlink`.
 """
 
@@ -67,7 +75,17 @@ def parse_udp_url(url: str, want: str) -> tuple[str, int]:
 class VehicleLink:
     """UDP link to the simulator: `receive()` returns new sensor data, `send()` answers."""
 
-    def __init__(self, sim_url: str, *, pulse_min_ms: float = 0.9, pulse_max_ms: float = 2.0):
+    def __init__(
+        self,
+        sim_url: str,
+        *,
+        pulse_min_ms: float = 0.9,
+        pulse_max_ms: float = 2.0,
+        answer_period_us: int | None = None,
+    ):
+        if answer_period_us is not None and answer_period_us <= 0:
+            raise ValueError(f"answer_period_us must be > 0, got {answer_period_us!r}")
+        self.answer_period_us = answer_period_us  # None: answer every sample
         self.sim_addr = parse_udp_url(sim_url, "udpout")
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1" if self.sim_addr[0].startswith("127.") else "0.0.0.0", 0))
@@ -90,7 +108,12 @@ class VehicleLink:
         hb = self.mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR,
                                        mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
                                        mavlink.MAV_STATE_BOOT)  # fmt: skip
-        self.sock.sendto(hb.pack(self.mav), self.sim_addr)
+        data = hb.pack(self.mav)
+        if self.answer_period_us is not None:
+            data += self.mav.message_interval_encode(
+                mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS, self.answer_period_us
+            ).pack(self.mav)
+        self.sock.sendto(data, self.sim_addr)
 
     def receive(self) -> list[tuple[ImuSample, GpsReading | None, SonarReading | None]]:
         """Every new step waiting on the socket, oldest first; never blocks.
@@ -139,13 +162,21 @@ class VehicleLink:
                 continue
             if imu.time_us <= self.last_time_us:
                 self.stats["repeated steps"] += 1
-                if imu.time_us == self._last_answered_us and self._last_out is not None:
+                # Sent again: our answer was late or lost. Batched, the last answer is
+                # what the simulator waits for, whichever sample it answered.
+                again = imu.time_us == self._last_answered_us or self.answer_period_us
+                if again and self._last_out is not None:
                     self.sock.sendto(self._last_out, self.sim_addr)
                 continue
             if not all(math.isfinite(v) for v in (*imu.gyro_rad_s, *imu.accel_mps2)):
                 self.stats["non-finite imu"] += 1
             self.last_time_us = imu.time_us
             steps.append((imu, gps, sonar))
+
+    def answer_due(self, time_us: int, *, control: bool) -> bool:
+        """Whether the sample at `time_us` is answered (`control`: the controller ran)."""
+        period = self.answer_period_us
+        return period is None or control or time_us >= self._last_answered_us + period
 
     def send(self, time_us: int, pulse_ms: tuple[float, ...] | None) -> None:
         """Answer the step at `time_us` with four pulse widths (None: motors stopped)."""

@@ -12,6 +12,12 @@ Clocks:
   whose answer does not come within `resend_s` is sent again, byte for byte. After
   `silence_s` of silence the simulator says so and runs on in real time holding the
   last command, until the flight stack answers again.
+  Batched: a flight stack that announces its answer period P (MESSAGE_INTERVAL for
+  HIL_ACTUATOR_CONTROLS, in its hello: its control period) is waited for only at the
+  first step at or past its last answer + P, where its controller runs; the steps
+  between are sent and flown on the last command without waiting. Its commands change
+  only there, so the flight is the one of the per-sample lockstep, with a round trip
+  per control period instead of per sample.
 - real time with a speed factor: the simulator steps to keep simulated time at
   speed x wall time, applying the latest command, but never more than `max_lag_s` of
   simulated time past the step that command answers: a flight stack descheduled for
@@ -41,7 +47,9 @@ from sim.vehicle import SensorSample, Vehicle, Window
 HIL_SENSOR_FIELDS = 0x1BFF  # accel 0x7, gyro 0x38, mag 0x1C0, baro 0x1A00
 MAV_DISTANCE_SENSOR_ULTRASOUND = 1
 MAV_SENSOR_ROTATION_PITCH_270 = 25  # facing down
+HIL_ACTUATOR_CONTROLS_ID = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 ARMED_FLAG = 128
+NO_ANSWER_US = -(1 << 62)  # lockstep: before the first answer every step waits
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,6 +104,7 @@ class SimLink:
         self._last_answer_time_us = -1
         self._last_answer_wall: float | None = None
         self.answers = 0  # valid actuator messages received
+        self.answer_period_us = 0  # announced by the flight stack; 0: it answers every step
         self.behind_max_s = 0.0  # real time: the most simulated time fell behind (wall s)
         self._running = True
         self._unpublished = False  # a step not yet handed to on_step
@@ -116,6 +125,17 @@ class SimLink:
             self._reject("malformed MAVLink", getattr(msg, "reason", "bad data"))
             return
         if name == "HEARTBEAT":
+            return
+        if name == "MESSAGE_INTERVAL" and msg.message_id == HIL_ACTUATOR_CONTROLS_ID:
+            period_us = max(0, msg.interval_us)
+            if period_us != self.answer_period_us:
+                self.answer_period_us = period_us
+                self._log(
+                    f"sim: the flight stack answers every {period_us / 1000:g} ms of sensor "
+                    "time: lockstep waits only for those steps"
+                    if period_us
+                    else "sim: the flight stack answers every step"
+                )
             return
         if name != "HIL_ACTUATOR_CONTROLS":
             self._reject(f"unexpected message {name}", "the simulator only takes actuators")
@@ -266,9 +286,16 @@ class SimLink:
             duration_s is not None and self.vehicle.time_s >= duration_s - 1e-9
         )
 
+    def _answer_due(self, time_us: int) -> bool:
+        """Lockstep: whether the step at `time_us` waits for the flight stack's answer."""
+        last = self._last_answer_time_us
+        period = self.answer_period_us
+        return last < time_us if period == 0 else time_us >= last + period
+
     def _run_lockstep(self, duration_s: float | None) -> None:
         cfg = self.config
         silent = False
+        self._last_answer_time_us = NO_ANSWER_US
         while not self._done(duration_s):
             sample = self.vehicle.last_sample
             if self._dropping():
@@ -290,8 +317,11 @@ class SimLink:
                     silent = False
                 self._advance()
                 continue
+            if not self._answer_due(sample.time_us):
+                self._advance(publish=False)  # batched: flown on the last command
+                continue
             waited = 0.0
-            while self._last_answer_time_us < sample.time_us and self._running:
+            while self._answer_due(sample.time_us) and self._running:
                 if self.poll(cfg.resend_s):
                     continue
                 if self._on_idle is not None:
@@ -302,7 +332,7 @@ class SimLink:
                 self.send(data)
             if not self._running:
                 return
-            if self._last_answer_time_us < sample.time_us:
+            if self._answer_due(sample.time_us):
                 self._log(
                     f"sim: t={self.vehicle.time_s:.2f}s no actuator answer for "
                     f"{cfg.silence_s:.1f}s: holding the last command, running in real time"
@@ -318,7 +348,10 @@ class SimLink:
         start_sim = veh.time_s
         last_rx_wall = time.monotonic()
         silent = False
-        max_lag_us = round(max(cfg.max_lag_s, 2.0 * veh.dt_imu_s) * 1e6)
+        max_lag_us = max(
+            round(max(cfg.max_lag_s, 2.0 * veh.dt_imu_s) * 1e6),
+            self.answer_period_us + round(veh.dt_imu_s * 1e6),  # batched: answers that far apart
+        )
         noted_wall = -math.inf
         while not self._done(duration_s):
             target = start_sim + cfg.speed * (time.monotonic() - start_wall)

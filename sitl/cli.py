@@ -161,6 +161,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--speed", type=_positive, metavar="X", help="real time times X instead of lockstep"
     )
     run.add_argument(
+        "--lockstep-per-sample",
+        action="store_true",
+        help="the simulator waits for the companion at every sensor sample, not only at its "
+        "control steps (the same flight, more round trips; docs/SITL.md)",
+    )
+    run.add_argument(
+        "--no-pin",
+        dest="pin",
+        action="store_false",
+        help="lockstep: do not put each simulator and its companion on one CPU (by default "
+        "they share one, the recorder gets the others, where the machine has two or more)",
+    )
+    run.add_argument(
         "--autostart",
         type=float,
         metavar="T",
@@ -326,6 +339,8 @@ def _run(args: argparse.Namespace) -> int:
             mission_path=mission_path,
             autostart_s=args.autostart,
             spacing_m=spacing_m,
+            lockstep_per_sample=args.lockstep_per_sample,
+            pin=args.pin,
             profile_dir=args.profile.resolve() if args.profile is not None else None,
         ),
         mission_path=mission_path,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,6 +61,8 @@ class StackConfig:
     unsigned_urls: tuple[str, ...] = ()  # with key_path: extra_gcs_urls left unsigned
     mag_calibration: bool = True  # calibrate each compass before its companion starts
     spacing_m: float = 0.0  # vehicle k takes off k x spacing_m east, its mission moved too
+    lockstep_per_sample: bool = False  # the companion answers every sample (not batched)
+    pin: bool = True  # lockstep: each simulator and its companion share one CPU (placement)
     profile_dir: Path | None = None  # run the recorder, simulators, companions under cProfile
 
     def profile(self, name: str) -> Path | None:
@@ -116,6 +119,19 @@ class VehicleProcs:
         return self.relay.port if self.relay is not None else self.companion_gcs_port
 
 
+def placement(vehicles: int, cpus: list[int]) -> tuple[list[int], set[int]]:
+    """Lockstep placement: the CPU of each vehicle's simulator and companion, and the CPUs
+    left for the recorder (every CPU when none is left over).
+
+    In lockstep the two never run at once (each waits for the other), so one CPU serves
+    both, and a hand-off wakes a process on the CPU that is already awake instead of one
+    on the other core (about 50 us each on this machine; docs/SITL.md "Speed"). Vehicle
+    k's pair goes on the last CPU but k; the rest is the recorder's and the ground
+    station's."""
+    pairs = [cpus[(len(cpus) - 1 - k) % len(cpus)] for k in range(vehicles)]
+    return pairs, (set(cpus) - set(pairs)) or set(cpus)
+
+
 class Stack:
     def __init__(self, config: StackConfig) -> None:
         self.config = config
@@ -125,6 +141,20 @@ class Stack:
         self.log_paths: dict[str, Path] = {}
         self.compass_params: dict[str, dict[str, float]] = {}  # vehicle id -> COMPASS_OFS_*
         self._stopped = False
+        self.pinned: dict[str, set[int]] = {}  # process name -> the CPUs it was given
+        self._pair_cpus: list[int] = []
+        self._rest_cpus: set[int] = set()
+        cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        if config.pin and config.speed is None and len(cpus) >= 2:
+            self._pair_cpus, self._rest_cpus = placement(config.vehicles, cpus)
+
+    def _pin(self, child: Child, cpus: set[int]) -> None:
+        """Keep `child` on `cpus` (nothing where the machine does not allow it)."""
+        try:
+            os.sched_setaffinity(child.pid, cpus)
+        except OSError:
+            return  # gone already, or not permitted here: it runs where the OS puts it
+        self.pinned[child.name] = cpus
 
     # -- start -------------------------------------------------------------------------
     def start(self) -> Stack:
@@ -154,6 +184,8 @@ class Stack:
             ),
             log_path=cfg.out_dir / "recorder.log",
         )  # fmt: skip
+        if self._rest_cpus:
+            self._pin(self.recorder, self._rest_cpus)
         # The simulators start meanwhile: their Zenoh sessions retry the recorder's
         # endpoint until it listens, and they publish nothing before their companion talks.
         for index in range(cfg.vehicles):
@@ -205,6 +237,8 @@ class Stack:
             ),
             log_path=cfg.out_dir / f"sim{suffix}.log",
         )
+        if self._pair_cpus:
+            self._pin(sim, {self._pair_cpus[index]})
         procs = VehicleProcs(vehicle_id=vehicle_id, sysid=sysid, sim=sim, seed=cfg.seed + index,
                              east_offset_m=east_m, mission_path=mission_path)  # fmt: skip
         self.vehicles.append(procs)
@@ -268,6 +302,8 @@ class Stack:
             companion_args += ["--key", str(cfg.key_path)]
             for url in cfg.unsigned_urls:
                 companion_args += ["--unsigned-link", url]
+        if cfg.lockstep_per_sample:
+            companion_args.append("--lockstep-per-sample")
         if cfg.autostart_s is not None:
             companion_args += ["--mission", str(procs.mission_path),
                                "--autostart", f"{cfg.autostart_s:g}"]  # fmt: skip
@@ -283,6 +319,8 @@ class Stack:
             ),
             log_path=cfg.out_dir / f"companion{suffix}.log",
         )
+        if self._pair_cpus:
+            self._pin(procs.companion, {self._pair_cpus[procs.sysid - 1]})
 
     def _connect(self, procs: VehicleProcs) -> None:
         """Wait for the companion's ground-station port; the harness's own helpers."""
@@ -314,7 +352,12 @@ class Stack:
     def processes(self) -> str:
         """'recorder PID, sim PID, companion PID, ...': what the stack runs now."""
         children = [self.recorder] + [c for p in self.vehicles for c in (p.sim, p.companion)]
-        return ", ".join(f"{c.name} {c.pid}" for c in children if c is not None)
+        return ", ".join(
+            f"{c.name} {c.pid}"
+            + (f" (CPU {_cpus(self.pinned[c.name])})" if c.name in self.pinned else "")
+            for c in children
+            if c is not None
+        )
 
     # -- stop --------------------------------------------------------------------------
     def kill_companion(self, procs: VehicleProcs) -> None:
@@ -354,6 +397,10 @@ class Stack:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def _cpus(cpus: set[int]) -> str:
+    return ",".join(str(c) for c in sorted(cpus))
 
 
 __all__ = ["ChildError", "Stack", "StackConfig", "VehicleProcs"]

@@ -234,7 +234,13 @@ def vehicle_summary(
         "sensor_profile": stack.sensor_profile,
         "gps_profile": stack.gps_profile,
         "imu_hz": stack.imu_hz,
-        "clock": "lockstep" if stack.speed is None else f"x{stack.speed:g}",
+        "clock": (
+            f"x{stack.speed:g}"
+            if stack.speed is not None
+            else "lockstep per sample"
+            if stack.lockstep_per_sample
+            else "lockstep"
+        ),
         "seed": outcome.seed,  # its simulator's: --seed + (vehicle id - 1)
         "wind": stack.wind,
         "faults": list(stack.faults.specs),

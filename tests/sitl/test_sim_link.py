@@ -15,10 +15,10 @@ from sim.hil_client import HilClient
 HOVER = (1.7 - 0.9) / 1.1  # hover pulse as a control fraction
 
 
-def start_sim(spawn, *args: str):
+def start_sim(spawn, *args: str, answer_period_us: int | None = None):
     proc = spawn(python_module("sim.cli", "--link", "udpin:127.0.0.1:0", *args))
     port = int(proc.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)").group(1))
-    client = HilClient(("127.0.0.1", port))
+    client = HilClient(("127.0.0.1", port), answer_period_us=answer_period_us)
     client.hello()
     return proc, client
 
@@ -35,6 +35,51 @@ def test_lockstep_n_actuator_messages_give_exactly_n_steps(spawn):
     client.close()
     proc.stop()
     assert "after 500 steps" in proc.output
+
+
+def test_batched_lockstep_waits_only_at_the_announced_answer_period(spawn):
+    proc, client = start_sim(spawn, "--seed", "1", answer_period_us=20_000)
+    sensors = client.lockstep(500, [HOVER] * 4)  # answers steps 0, 5, ..., 495
+    assert [m.time_usec for m in sensors] == [k * 4000 for k in range(500)]
+    # steps 496..499 were streamed; the simulator now waits at step 500 (495's + 20 ms)
+    msgs = client.receive(1.0)
+    assert [m.time_usec for m in msgs if m.get_type() == "HIL_SENSOR"] == [500 * 4000]
+    assert client.receive(0.1) == []
+    client.close()
+    proc.stop()
+    assert "after 500 steps" in proc.output
+    assert "answers every 20 ms of sensor time" in proc.output
+
+
+def _fly_changing_controls(client: HilClient, steps: int, *, every: int) -> None:
+    """Answer `steps` sensor steps with controls that change every `every` steps (as the
+    companion's do at its control steps), each due sample answered (client's rule)."""
+    n = 0
+    while n < steps:
+        for m in client.receive(keep=True):
+            if m.get_type() != "HIL_SENSOR":
+                continue
+            k = m.time_usec // 4000
+            controls = [HOVER + 0.05 * math.sin(0.7 * (k // every) + i) for i in range(4)]
+            if client.due(m.time_usec):
+                client.actuators(m.time_usec, controls)
+            n += 1
+
+
+def test_batched_and_per_sample_lockstep_fly_the_same_steps(spawn):
+    # The same commands, answered at every sample or only every 5th (the 20 ms period at
+    # 250 Hz): byte for byte the same sensor stream, so the same flight.
+    runs = []
+    for period in (None, 20_000):
+        proc, client = start_sim(spawn, "--seed", "7", "--gps-profile", "modern",
+                                 answer_period_us=period)  # fmt: skip
+        client.sensor_bytes = []
+        _fly_changing_controls(client, 400, every=5)
+        runs.append(client.sensor_bytes)
+        client.close()
+        proc.stop()
+    assert len(runs[0]) >= 400
+    assert runs[0][:400] == runs[1][:400]
 
 
 def test_same_seed_gives_identical_sensor_bytes(spawn):
