@@ -85,7 +85,7 @@ def table(rows: list[dict]) -> str:
         att = r.get("attitude_rmse_deg") or {}
         errors = [e for e in r.get("waypoint_errors_m") or [] if e is not None]
         lines.append(
-            f"{r['kind']:9} {r.get('estimator', '-'):12} {r['imu_hz']:>6g} "
+            f"{r.get('variant', r['kind'])[:9]:9} {r.get('estimator', '-'):12} {r['imu_hz']:>6g} "
             f"{'yes' if r.get('completed') else 'NO':>5} {_f(r.get('speedup'), 1):>7} "
             f"{_f(r.get('mission_time_s'), 1):>9} {_f(r.get('wall_time_s'), 1):>7} "
             f"{_f(att.get('roll')):>5} {_f(att.get('pitch')):>5} {_f(att.get('yaw')):>5} "
@@ -158,6 +158,13 @@ def profile_run(args: argparse.Namespace, imu_hz: float) -> dict:
             "completed": row.get("completed"), "top_functions": found}  # fmt: skip
 
 
+def _variant(text: str, extra: tuple[str, ...]) -> tuple[str, tuple[str, ...]]:
+    name, sep, rest = text.partition("=")
+    if not sep or not name:
+        raise SystemExit(f"bench/sitl.py: --compare {text!r}: expected NAME=ARG[,ARG...]")
+    return name, extra + tuple(a for a in rest.split(",") if a)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -193,23 +200,40 @@ def main(argv: list[str] | None = None) -> int:
         help="one more argument for every quad-sitl run, repeatable "
         "(e.g. --sitl-arg=--lockstep-per-sample)",
     )
+    ap.add_argument(
+        "--compare",
+        action="append",
+        default=[],
+        metavar="NAME=ARG[,ARG...]",
+        help="a variant of the speed rows with these quad-sitl arguments, its runs alternated "
+        "with the default's (e.g. per-sample=--lockstep-per-sample,--no-pin); repeatable",
+    )
     ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)  # fmt: skip
     rows = []
     extra = tuple(args.sitl_arg)
+    variants = [("default", extra)] + [_variant(text, extra) for text in args.compare]
     print(f"load average {os.getloadavg()[0]:.2f} at start", flush=True)
     for imu_hz in args.imu_hz:
-        runs = [one_run(imu_hz=imu_hz, estimator="cf1", gps_profile=args.gps_profile,
-                        seed=args.seed, extra=extra) for _ in range(args.repeats)]  # fmt: skip
-        done = sorted((r for r in runs if r.get("speedup") is not None),
-                      key=lambda r: r["speedup"])  # fmt: skip
-        row = done[len(done) // 2] if done else runs[0]
-        row["speedup_runs"] = [r.get("speedup") for r in runs]
-        rows.append({"kind": "speed", **row})
-        print(f"speed: {imu_hz:g} Hz -> {_f(row.get('speedup'), 1)}x "
-              f"(runs {' '.join(_f(r.get('speedup'), 1) for r in runs)})", flush=True)  # fmt: skip
-        if args.profile and imu_hz == args.imu_hz[0]:
-            print(usage_table(row), flush=True)
+        runs: dict[str, list[dict]] = {name: [] for name, _ in variants}
+        for _ in range(args.repeats):  # alternated: a change of load hits every variant
+            for name, variant_args in variants:
+                runs[name].append(one_run(imu_hz=imu_hz, estimator="cf1",
+                                          gps_profile=args.gps_profile, seed=args.seed,
+                                          extra=variant_args))  # fmt: skip
+        for name, _ in variants:
+            done = sorted((r for r in runs[name] if r.get("speedup") is not None),
+                          key=lambda r: r["speedup"])  # fmt: skip
+            row = done[len(done) // 2] if done else runs[name][0]
+            row["speedup_runs"] = [r.get("speedup") for r in runs[name]]
+            row["variant"] = name
+            row["load_avg_1min"] = os.getloadavg()[0]
+            rows.append({"kind": "speed", **row})
+            print(f"speed: {imu_hz:g} Hz {name} -> {_f(row.get('speedup'), 1)}x (runs "
+                  f"{' '.join(_f(r.get('speedup'), 1) for r in runs[name])}; load "
+                  f"{row['load_avg_1min']:.2f})", flush=True)  # fmt: skip
+            if args.profile and imu_hz == args.imu_hz[0]:
+                print(usage_table(row), flush=True)
     if args.profile:
         rows.append(profile_run(args, args.imu_hz[0]))
     for estimator in args.estimators:
@@ -218,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append({"kind": "estimator", **row})
         print(f"estimator: {estimator} done", flush=True)
     print(table([r for r in rows if r["kind"] != "profile"]))
-    at_250 = [r["speedup"] for r in rows if r["kind"] == "speed" and r["imu_hz"] == 250.0]
+    at_250 = [r["speedup"] for r in rows if r["kind"] == "speed" and r["imu_hz"] == 250.0
+              and r["variant"] == "default"]  # fmt: skip
     if at_250 and at_250[0] is not None:
         verdict = "meets" if at_250[0] >= TARGET_SPEEDUP_250HZ else "misses"
         print(f"250 Hz speed-up {at_250[0]:.1f}x {verdict} the {TARGET_SPEEDUP_250HZ:g}x target")
