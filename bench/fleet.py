@@ -24,8 +24,15 @@ own MCAP file, and the row says how many files were written.
 --imu-hz``; the companion follows the simulator's sensor time stamps): the product's
 default is 250 Hz, the report's rate 50 Hz. Each rate has its own ``vehicles_max``.
 
+Each step has a wall-clock budget (``--step-budget``, default 300 s: a step fits in
+5 minutes): a step still running then fails ("over the budget") and everything it started
+is stopped. SIGTERM, SIGINT (Ctrl-C) and SIGHUP stop the run the same way, every
+simulator, companion, ``quad-gcs`` and recorder with it (each runs in its own process
+group, which is ended whole), so that ``timeout 600 bench/fleet.py ...`` leaves nothing
+running.
+
     python bench/fleet.py [--steps 1,2,4,6,8,10,12] [--imu-hz 250[,50]] [--estimator cf1]
-                          [--zenoh] [--json FILE]
+                          [--step-budget 300] [--zenoh] [--json FILE]
 """
 
 from __future__ import annotations
@@ -60,6 +67,22 @@ ARM_AFTER_S = 12.0  # wall (= simulated) seconds of sensor data before the first
 ARM_TRIES = 3
 READY_TIMEOUT_S = 120.0
 FLY_TIMEOUT_S = 400.0
+STEP_BUDGET_S = 300.0  # wall seconds a step may take, start-up and shut-down included
+
+
+class Stopped(Exception):
+    """SIGTERM, SIGINT or SIGHUP: the run stops, and everything it started with it."""
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+def _stop_signal(signum, frame) -> None:
+    for other in STOP_SIGNALS:  # a second signal must not cut the clean-up short
+        signal.signal(other, signal.SIG_IGN)
+    raise Stopped(signal.Signals(signum).name)
+
+
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -155,12 +178,23 @@ def _home(index: int) -> tuple[float, float, float]:
     return round(float(lat), 7), round(float(lon), 7), float(alt)
 
 
-def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Path) -> StepResult:
+def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Path,
+             budget_s: float = STEP_BUDGET_S) -> StepResult:  # fmt: skip
     result = StepResult(vehicles=n, imu_hz=imu_hz)
+    deadline = time.monotonic() + budget_s
+
+    def ready_s() -> float:
+        """How long a start-up wait may take: bounded by the step's budget."""
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise ChildError(f"over the {budget_s:g} s budget while starting")
+        return min(READY_TIMEOUT_S, left)
+
     out_dir = out_dir / f"imu{imu_hz:g}"
     out_dir.mkdir(parents=True, exist_ok=True)
     monitor = Monitor()
     children: list[Child] = []
+    flights: list[_Flight] = []
     started = time.monotonic()
     recorder = None
     try:
@@ -170,7 +204,7 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
             recorder = Child("recorder", python_command(
                 "logs.cli", "record", "--out", str(out_dir / f"logs_{n}"), "--listen", endpoint,
                 "--split-after", "3600"), log_path=out_dir / f"recorder_{n}.log")  # fmt: skip
-            recorder.wait_for(r"^recording ", READY_TIMEOUT_S)
+            recorder.wait_for(r"^recording ", ready_s())
             zenoh_args = ["--zenoh-connect", endpoint]
         sims, companions, ports = [], [], []
         for i in range(1, n + 1):
@@ -184,7 +218,7 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
             sims.append(sim)
             children.append(sim)
         for i, sim in enumerate(sims, start=1):
-            port = sim.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)", READY_TIMEOUT_S)[1]
+            port = sim.wait_for(r"listening on udpin:127\.0\.0\.1:(\d+)", ready_s())[1]
             comp = Child(f"companion{i}", python_command(
                 "companion.cli", "--sim", f"udpout:127.0.0.1:{port}",
                 "--gcs", "udpin:127.0.0.1:0", "--gcs", f"udpout:127.0.0.1:{monitor.port}",
@@ -195,7 +229,7 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
             children.append(comp)
         for comp in companions:
             ready = comp.wait_for(r"udpin:127\.0\.0\.1:0 \(local 127\.0\.0\.1:(\d+)\)",
-                                  READY_TIMEOUT_S)  # fmt: skip
+                                  ready_s())  # fmt: skip
             ports.append(int(ready[1]))
         missions = []
         for i in range(1, n + 1):
@@ -207,7 +241,9 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
         monitor.pump(ARM_AFTER_S)
         cpu0 = {c.name: _cpu_s(c) for c in children}
         wall0 = time.monotonic()
-        flights = [_Flight(i, ports[i - 1], missions[i - 1], out_dir, n) for i in range(1, n + 1)]
+        fly_s = max(1.0, min(FLY_TIMEOUT_S, deadline - time.monotonic() - 20.0))
+        flights += [_Flight(i, ports[i - 1], missions[i - 1], out_dir, n, fly_s)
+                    for i in range(1, n + 1)]  # fmt: skip
         gcs_cpu_s = 0.0
         while not all(f.done for f in flights):
             monitor.pump(0.2)
@@ -216,6 +252,9 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
             dead = [c.name for c in children if not c.running()]
             if dead:
                 result.reason = f"{', '.join(dead)} exited"
+                break
+            if time.monotonic() > deadline - 15.0:  # what is left is the shut-down's
+                result.reason = f"over the {budget_s:g} s budget"
                 break
         flight_s = max(time.monotonic() - wall0, 1e-9)
         used = {c.name: _cpu_s(c) - cpu0[c.name] for c in children}
@@ -235,8 +274,10 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
     except ChildError as error:
         result.reason = f"did not start: {str(error).splitlines()[0]}"
     finally:
+        for flight in flights:
+            flight.close()
         for child in children:
-            child.stop()
+            child.stop(timeout_s=5.0)
         if recorder is not None:
             recorder.stop(signum=signal.SIGINT, timeout_s=60.0)
             result.logs_written = sum(1 for line in recorder.lines if line.startswith("wrote "))
@@ -253,8 +294,10 @@ def run_step(n: int, *, estimator: str, zenoh: bool, imu_hz: float, out_dir: Pat
 class _Flight:
     """``quad-gcs --sysid i fly``, tried again while the vehicle refuses to arm."""
 
-    def __init__(self, sysid: int, port: int, mission: Path, out_dir: Path, n: int) -> None:
+    def __init__(self, sysid: int, port: int, mission: Path, out_dir: Path, n: int,
+                 fly_s: float = FLY_TIMEOUT_S) -> None:  # fmt: skip
         self.sysid, self.port, self.mission, self.out_dir, self.n = sysid, port, mission, out_dir, n
+        self.fly_s = fly_s
         self.result = VehicleResult(sysid=sysid)
         self.tries = 0
         self.done = False
@@ -268,7 +311,7 @@ class _Flight:
         self.tries += 1
         args = python_command(
             "gcs.cli", "--connect", f"udpout:127.0.0.1:{self.port}", "--sysid", str(self.sysid),
-            "--timeout", "30", "fly", str(self.mission), "--max-time", str(FLY_TIMEOUT_S),
+            "--timeout", "30", "fly", str(self.mission), "--max-time", f"{self.fly_s:.0f}",
         )  # fmt: skip
         name = f"gcs_{self.n}_{self.sysid}_{self.tries}"
         self.child = Child(name, args, log_path=self.out_dir / f"{name}.log")
@@ -284,7 +327,7 @@ class _Flight:
         code = self.child.returncode
         if code is None:
             self._cpu_s = _cpu_s(self.child) or self._cpu_s
-            if time.monotonic() - self.started > FLY_TIMEOUT_S + 60:
+            if time.monotonic() - self.started > self.fly_s + 60:
                 self._end(False, "quad-gcs fly did not end")
             return 0.0
         used, self._cpu_s = self._cpu_s, 0.0  # the last reading before it exited
@@ -307,10 +350,11 @@ class _Flight:
         self.result.flight_wall_s = time.monotonic() - self.started
 
     def close(self) -> float:
+        """Stop quad-gcs if it still runs (safe to call again); the CPU seconds it used."""
         if self.child is None or self.child.returncode is not None:
             return 0.0
         used = _cpu_s(self.child)
-        self.child.stop()
+        self.child.stop(timeout_s=5.0)
         return used
 
 
@@ -330,7 +374,7 @@ def step_rate(args: argparse.Namespace, imu_hz: float, out_dir: Path) -> tuple[i
     vehicles_max = 0
     for n in (int(s) for s in args.steps.split(",")):
         row = run_step(n, estimator=args.estimator, zenoh=args.zenoh, imu_hz=imu_hz,
-                       out_dir=out_dir)  # fmt: skip
+                       out_dir=out_dir, budget_s=args.step_budget)  # fmt: skip
         if not row.reason:
             failed = [v for v in row.per_vehicle if not v.completed]
             lagging = [v for v in row.per_vehicle if not v.max_lag_s <= args.lag_limit]
@@ -362,17 +406,27 @@ def main(argv: list[str] | None = None) -> int:
                         "product's; the report's is 50)")  # fmt: skip
     parser.add_argument("--estimator", default="cf1", help="the companions' (default cf1, theirs)")
     parser.add_argument("--lag-limit", type=float, default=1.0, metavar="S")
+    parser.add_argument("--step-budget", type=float, default=STEP_BUDGET_S, metavar="S",
+                        help="wall seconds a step may take; past it the step fails and "
+                        f"everything it started stopped (default {STEP_BUDGET_S:g})")  # fmt: skip
     parser.add_argument("--zenoh", action="store_true", help="telemetry on, and recorded")
     parser.add_argument("--out", type=Path, default=None, help="logs (default a temp dir)")
     parser.add_argument("--json", type=Path, default=None, metavar="FILE")
     args = parser.parse_args(argv)
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _stop_signal)  # the finally clauses stop every process
     out_dir = args.out or Path(tempfile.mkdtemp(prefix="fleet_"))
     out_dir.mkdir(parents=True, exist_ok=True)
     print(f"{'IMU':>4} {'N':>3} {'done':>5} {'max lag s':>9} {'end lag':>7} {'sim':>5} "
           f"{'comp':>5} {'gcs':>5} {'load':>5} {'wall s':>7}  result")  # fmt: skip
     by_rate = {}
     for imu_hz in args.imu_hz:
-        vehicles_max, rows = step_rate(args, imu_hz, out_dir)
+        try:
+            vehicles_max, rows = step_rate(args, imu_hz, out_dir)
+        except Stopped as stop:
+            print(f"bench/fleet.py: stopped by {stop}; every process it started is stopped",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            return 130
         by_rate[imu_hz] = (vehicles_max, rows)
         print(f"vehicles_max {vehicles_max} at IMU {imu_hz:g} Hz (lag limit {args.lag_limit:g} s, "
               f"estimator {args.estimator}, zenoh {'on' if args.zenoh else 'off'}, "
