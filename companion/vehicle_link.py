@@ -29,6 +29,11 @@ from core.mavlink import cdeg_to_deg, cm_to_m, e7_to_deg, mm_to_m
 
 ARMED_FLAG = 128
 LOCKSTEP_FLAG = 1
+SENSOR_IDS = frozenset((
+    mavlink.MAVLINK_MSG_ID_HIL_SENSOR,
+    mavlink.MAVLINK_MSG_ID_HIL_GPS,
+    mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR,
+))  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,11 +134,13 @@ class VehicleLink:
             except OSError:
                 self.stats["socket errors"] += 1
                 return steps
-            try:
-                msgs = self._rx.parse_buffer(data) or []
-            except Exception:  # pymavlink raises assorted errors on garbage
-                self.stats["malformed"] += 1
-                continue
+            msgs = self._wanted(data)
+            if msgs is None:  # not a clean run of frames: the forgiving parser
+                try:
+                    msgs = self._rx.parse_buffer(data) or []
+                except Exception:  # pymavlink raises assorted errors on garbage
+                    self.stats["malformed"] += 1
+                    continue
             imu = gps = sonar = None
             for m in msgs:
                 kind = m.get_type()
@@ -177,6 +184,32 @@ class VehicleLink:
         """Whether the sample at `time_us` is answered (`control`: the controller ran)."""
         period = self.answer_period_us
         return period is None or control or time_us >= self._last_answered_us + period
+
+    def _wanted(self, data: bytes) -> list | None:
+        """The sensor messages of a datagram of whole MAVLink frames, decoded (CRC checked)
+        by pymavlink; the rest (truth, heartbeats) skipped undecoded. None when the
+        datagram is not such a run of frames, or a frame does not decode."""
+        msgs = []
+        i, n = 0, len(data)
+        while i < n:
+            magic = data[i]
+            if magic == 0xFD and i + 10 <= n:  # MAVLink 2: 10-byte header, 2 CRC, 13 signature
+                end = i + 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+                msg_id = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+            elif magic == 0xFE and i + 6 <= n:  # MAVLink 1: 6-byte header, 2 CRC
+                end = i + 8 + data[i + 1]
+                msg_id = data[i + 5]
+            else:
+                return None
+            if end > n:
+                return None
+            if msg_id in SENSOR_IDS:
+                try:
+                    msgs.append(self._rx.decode(bytearray(data[i:end])))
+                except Exception:  # noqa: BLE001 - pymavlink's MAVError and struct errors
+                    return None
+            i = end
+        return msgs
 
     def send(self, time_us: int, pulse_ms: tuple[float, ...] | None) -> None:
         """Answer the step at `time_us` with four pulse widths (None: motors stopped)."""
