@@ -73,15 +73,19 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'imu_hz':>7} {'zenoh':>6} {'lockstep':>10} {'speedup (median)':>17} {'runs':>24}")
     for hz in args.imu_hz:
         for zenoh in (True, False):
+            runs: dict[str, list[float]] = {lockstep: [] for lockstep in args.lockstep}
+            for _ in range(args.repeats):  # alternated: a change of load hits both
+                for lockstep in args.lockstep:
+                    runs[lockstep].append(one_run(hz, args.seconds, zenoh, lockstep))
             for lockstep in args.lockstep:
-                runs = [one_run(hz, args.seconds, zenoh, lockstep) for _ in range(args.repeats)]
                 row = {"imu_hz": hz, "zenoh": zenoh, "lockstep": lockstep,
-                       "speedup": statistics.median(runs), "runs": runs,
+                       "speedup": statistics.median(runs[lockstep]), "runs": runs[lockstep],
                        "sim_seconds": args.seconds,
                        "load_avg_1min": os.getloadavg()[0]}  # fmt: skip
                 rows.append(row)
+                each = " ".join(f"{r:.1f}" for r in runs[lockstep])
                 print(f"{hz:7g} {str(zenoh):>6} {lockstep:>10} {row['speedup']:16.1f}x "
-                      f"{' '.join(f'{r:.1f}' for r in runs):>24}", flush=True)  # fmt: skip
+                      f"{each:>24}", flush=True)  # fmt: skip
     print(f"load average {os.getloadavg()[0]:.2f} at end")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
