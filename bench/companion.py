@@ -1,7 +1,9 @@
 """Cost of the companion's flight pipeline per IMU sample, and its CPU share at 250 Hz.
 
 1. In process: the real simulator and pipeline fly a take-off and a 60 m go-to; every
-   `Pipeline.step` is timed (perf_counter): p50, p99, max in microseconds.
+   `Pipeline.step` is timed (perf_counter): p50, p99, max in microseconds; and by the
+   thread's CPU clock (`p99_cpu_us`), which a machine loaded by other work inflates far
+   less than the wall clock (a step preempted half-way counts its wait in p99_us only).
 2. As processes: `quad-sim --speed 1` and `quad-companion` run for `--seconds` of real
    time; the companion's CPU time (user + system, from /proc) over the wall time is its
    share of one core at 250 Hz.
@@ -41,18 +43,20 @@ def in_process(estimator: str) -> dict:
     goto = (0, 0, 0, 0, float(lat), float(lon), 10.0)
     frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     f.autopilot.command(mavlink.MAV_CMD_DO_REPOSITION, goto, frame=frame)
-    times = []
+    times, cpu_times = [], []
     pl, veh = f.pipeline, f.vehicle
     for _ in range(250 * 30):
         imu, gps, sonar = convert(veh.last_sample)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time_ns(), time.perf_counter()
         pulses = pl.step(imu, gps, sonar, wall_time_s=f.wall_s)
         times.append((time.perf_counter() - t0) * 1e6)
+        cpu_times.append((time.thread_time_ns() - c0) / 1e3)
         veh.step(pulses)
         f.wall_s += veh.dt_imu_s
     a = np.array(times)
     return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)),
-            "max_us": float(a.max()), "mean_us": float(a.mean()), "samples": len(a)}  # fmt: skip
+            "max_us": float(a.max()), "mean_us": float(a.mean()), "samples": len(a),
+            "p99_cpu_us": float(np.percentile(cpu_times, 99))}  # fmt: skip
 
 
 def _cpu_s(pid: int) -> float:
@@ -94,9 +98,12 @@ def main(argv: list[str] | None = None) -> int:
     row = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     row["estimator"] = args.estimator
     row["cpu_share_250hz"] = cpu_share(args.estimator, args.seconds)
-    print(f"{'estimator':>10} {'p50_us':>8} {'p99_us':>8} {'max_us':>8} {'cpu_share_250hz':>16}")
+    row["load_avg_1min"] = os.getloadavg()[0]
+    print(f"{'estimator':>10} {'p50_us':>8} {'p99_us':>8} {'max_us':>8} {'p99_cpu_us':>10} "
+          f"{'cpu_share_250hz':>16} {'load':>5}")  # fmt: skip
     print(f"{row['estimator']:>10} {row['p50_us']:8.0f} {row['p99_us']:8.0f} {row['max_us']:8.0f}"
-          f" {row['cpu_share_250hz']:16.3f}")  # fmt: skip
+          f" {row['p99_cpu_us']:10.0f} {row['cpu_share_250hz']:16.3f}"
+          f" {row['load_avg_1min']:5.2f}")  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps(row, indent=2))
     return 0
