@@ -29,6 +29,10 @@ if TYPE_CHECKING:
 GYRO, ACCEL, MAG, BARO, GPS = 0x1, 0x2, 0x4, 0x8, 0x20
 AHRS, GEOFENCE, PREARM = 0x200000, 0x100000, 0x10000000
 PRESENT = GYRO | ACCEL | MAG | BARO | GPS | AHRS | PREARM
+# The ground-station work (its status built, streams, protocol timeouts) runs at the
+# fastest stream rate allowed (gcs_server.MAX_RATE_HZ, 50 Hz), not faster: the status
+# is built from scratch at every tick (a lat/lon conversion among it).
+GCS_TICK_S = 0.02
 
 
 @dataclass
@@ -250,7 +254,7 @@ class CompanionService:
             if now >= next_tick:
                 self._report_signing(now)
                 gcs.tick(now)
-                next_tick = now + 0.01
+                next_tick = now + GCS_TICK_S
             if duration_s is not None and self.pipeline.time_s >= duration_s:
                 break
 
