@@ -142,11 +142,20 @@ class Stack:
         self.compass_params: dict[str, dict[str, float]] = {}  # vehicle id -> COMPASS_OFS_*
         self._stopped = False
         self.pinned: dict[str, set[int]] = {}  # process name -> the CPUs it was given
+        self.pin_note = ""  # why the processes were not pinned, if they could have been
         self._pair_cpus: list[int] = []
         self._rest_cpus: set[int] = set()
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        # Where the machine allows: two CPUs or more, and not already busy with other
+        # work (load average below the CPU count): on a loaded machine one CPU for the
+        # pair is half the CPU time it could get (measured: 2.5x pinned, 4.1x not, at
+        # load 11 on 2 cores; 7.7x and 6.7x at load 2-9; docs/SITL.md "Speed").
         if config.pin and config.speed is None and len(cpus) >= 2:
-            self._pair_cpus, self._rest_cpus = placement(config.vehicles, cpus)
+            if os.getloadavg()[0] < len(cpus):
+                self._pair_cpus, self._rest_cpus = placement(config.vehicles, cpus)
+            else:
+                self.pin_note = (f"load average {os.getloadavg()[0]:.1f} on {len(cpus)} CPUs: "
+                                 "processes not pinned")  # fmt: skip
 
     def _pin(self, child: Child, cpus: set[int]) -> None:
         """Keep `child` on `cpus` (nothing where the machine does not allow it)."""
@@ -352,12 +361,13 @@ class Stack:
     def processes(self) -> str:
         """'recorder PID, sim PID, companion PID, ...': what the stack runs now."""
         children = [self.recorder] + [c for p in self.vehicles for c in (p.sim, p.companion)]
-        return ", ".join(
+        listed = ", ".join(
             f"{c.name} {c.pid}"
             + (f" (CPU {_cpus(self.pinned[c.name])})" if c.name in self.pinned else "")
             for c in children
             if c is not None
         )
+        return f"{listed}; {self.pin_note}" if self.pin_note else listed
 
     # -- stop --------------------------------------------------------------------------
     def kill_companion(self, procs: VehicleProcs) -> None:
