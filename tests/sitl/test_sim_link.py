@@ -51,6 +51,18 @@ def test_batched_lockstep_waits_only_at_the_announced_answer_period(spawn):
     assert "answers every 20 ms of sensor time" in proc.output
 
 
+def test_batched_lockstep_resumes_after_a_link_drop(spawn):
+    # Nothing goes out or comes in from 1 s to 2 s; the first step after is waited for.
+    proc, client = start_sim(spawn, "--link-drop", "1:2", answer_period_us=20_000)
+    sensors = client.lockstep(500, [HOVER] * 4)
+    times = [m.time_usec for m in sensors]
+    assert times[:250] == [k * 4000 for k in range(250)]
+    assert times[250] == 2_000_000 and times[-1] == 2_000_000 + 249 * 4000
+    client.close()
+    proc.stop()
+    assert "no actuator answer" not in proc.output
+
+
 def _fly_changing_controls(client: HilClient, steps: int, *, every: int) -> None:
     """Answer `steps` sensor steps with controls that change every `every` steps (as the
     companion's do at its control steps), each due sample answered (client's rule)."""
