@@ -26,16 +26,19 @@ import io
 import json
 import os
 import pstats
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+# bench/ holds scripts named like our packages (sitl.py, companion.py): the
+# repository goes first on the path so that the packages are found
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from sitl import api  # noqa: E402
+
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
 TARGET_SPEEDUP_250HZ = 20.0
-
-
 PROFILED = ("sim", "companion", "recorder")
 TOP_FUNCTIONS = 12
 
@@ -49,23 +52,19 @@ def one_run(
     extra: tuple[str, ...] = (),
     profile_dir: Path | None = None,
 ) -> dict:
-    """One default survey; ``estimator`` None: quad-sitl's default; ``profile_dir``: under
-    cProfile, the statistics left there."""
+    """One default survey; ``estimator`` None: quad-sitl's default; ``extra``: more
+    quad-sitl arguments; ``profile_dir``: under cProfile, the statistics left there."""
     with tempfile.TemporaryDirectory(prefix="bench_sitl_") as tmp:
-        summary_path = Path(tmp) / "summary.json"
-        profile = ["--profile", str(profile_dir)] if profile_dir is not None else []
-        result = subprocess.run(
-            [sys.executable, "-m", "sitl.cli", "run", "--quiet", "--no-report",
-             "--imu-hz", f"{imu_hz:g}", *(["--estimator", estimator] if estimator else []),
-             "--gps-profile", gps_profile, "--seed", str(seed), *extra, *profile,
-             "--out", str(Path(tmp) / "run"), "--summary-json", str(summary_path)],
-            capture_output=True, text=True, cwd=REPO, timeout=1800,
-        )  # fmt: skip
-        if not summary_path.exists():
+        try:
+            summary = api.fly(
+                Path(tmp), "--quiet", "--imu-hz", f"{imu_hz:g}",
+                *(["--estimator", estimator] if estimator else []),
+                "--gps-profile", gps_profile, "--seed", str(seed), *extra,
+                *(["--profile", str(profile_dir)] if profile_dir is not None else []),
+            )  # fmt: skip
+        except api.SitlRunError as exc:
             return {"imu_hz": imu_hz, "estimator": estimator or "default", "completed": False,
-                    "reason": (result.stderr or result.stdout).strip()[-300:],
-                    "speedup": None}  # fmt: skip
-        summary = json.loads(summary_path.read_text())
+                    "reason": str(exc).strip()[-300:], "speedup": None}  # fmt: skip
     summary["imu_hz"] = imu_hz
     return summary
 
