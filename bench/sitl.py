@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         metavar="NAME=ARG[,ARG...]",
         help="a variant of the speed rows with these quad-sitl arguments, its runs alternated "
-        "with the default's (e.g. per-sample=--lockstep-per-sample,--no-pin); repeatable",
+        "with the default's (e.g. per-sample=--lockstep-per-sample or pin=--pin); repeatable",
     )
     ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)  # fmt: skip

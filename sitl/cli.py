@@ -167,11 +167,11 @@ def build_parser() -> argparse.ArgumentParser:
         "control steps (the same flight, more round trips; docs/SITL.md)",
     )
     run.add_argument(
-        "--no-pin",
-        dest="pin",
-        action="store_false",
-        help="lockstep: do not put each simulator and its companion on one CPU (by default "
-        "they share one, the recorder gets the others, where the machine has two or more)",
+        "--pin",
+        action="store_true",
+        help="lockstep: put each simulator and its companion on one CPU and the recorder on "
+        "the others (machines with two CPUs or more; off by default: it measured slower on "
+        "2 cores, docs/SITL.md)",
     )
     run.add_argument(
         "--autostart",

@@ -62,7 +62,7 @@ class StackConfig:
     mag_calibration: bool = True  # calibrate each compass before its companion starts
     spacing_m: float = 0.0  # vehicle k takes off k x spacing_m east, its mission moved too
     lockstep_per_sample: bool = False  # the companion answers every sample (not batched)
-    pin: bool = True  # lockstep: each simulator and its companion share one CPU (placement)
+    pin: bool = False  # lockstep: each simulator and its companion share one CPU (placement)
     profile_dir: Path | None = None  # run the recorder, simulators, companions under cProfile
 
     def profile(self, name: str) -> Path | None:
@@ -146,16 +146,16 @@ class Stack:
         self._pair_cpus: list[int] = []
         self._rest_cpus: set[int] = set()
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-        # Where the machine allows: two CPUs or more, and not already busy with other
-        # work (load average below the CPU count): on a loaded machine one CPU for the
-        # pair is half the CPU time it could get (measured: 2.5x pinned, 4.1x not, at
-        # load 11 on 2 cores; 7.7x and 6.7x at load 2-9; docs/SITL.md "Speed").
-        if config.pin and config.speed is None and len(cpus) >= 2:
-            if os.getloadavg()[0] < len(cpus):
+        # Asked for (--pin) and where the machine allows it (two CPUs or more). Off by
+        # default: with the batched lockstep the simulator steps while the companion
+        # parses, which one CPU forbids (measured on 2 cores: 10.2x pinned against 11.2x
+        # not on a quiet machine, 2.5x against 4.1x at load 11, 7.7x against 6.7x only at
+        # load 2-9; docs/SITL.md "Speed").
+        if config.pin and config.speed is None:
+            if len(cpus) >= 2:
                 self._pair_cpus, self._rest_cpus = placement(config.vehicles, cpus)
             else:
-                self.pin_note = (f"load average {os.getloadavg()[0]:.1f} on {len(cpus)} CPUs: "
-                                 "processes not pinned")  # fmt: skip
+                self.pin_note = f"{len(cpus)} CPU: processes not pinned"
 
     def _pin(self, child: Child, cpus: set[int]) -> None:
         """Keep `child` on `cpus` (nothing where the machine does not allow it)."""
