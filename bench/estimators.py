@@ -17,7 +17,8 @@ Datasets
 
 Metrics (degrees), as the VQF paper and BROAD do: the error quaternion in the reference
 frame, q_est q_ref^-1, with its mean heading (circular mean over the evaluation phase)
-removed; tilt = the inclination error 2 acos(sqrt(w^2 + z^2)), heading = 2 atan(|z/w|);
+removed; total = the whole error angle 2 acos(|w|) (BROAD's "total", heading included),
+tilt = the inclination error 2 acos(sqrt(w^2 + z^2)), heading = 2 atan(|z/w|);
 roll, pitch, yaw = the wrapped differences of the Euler angles (3.13) after the heading
 offset is removed; lag_s = the cross-correlation peak (4.21) of estimated against true
 pitch; update_us = the median wall time of one update call, per sample, from Python.
@@ -444,8 +445,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rows = []
     header = (
-        f"{'dataset':<24}{'estimator':<14}{'tilt':>7}{'roll':>7}{'pitch':>7}{'yaw':>7}"
-        f"{'lag_s':>7}{'us':>7}"
+        f"{'dataset':<24}{'estimator':<14}{'total':>7}{'head':>7}{'tilt':>7}{'roll':>7}"
+        f"{'pitch':>7}{'yaw':>7}{'lag_s':>7}{'us':>7}"
     )
     print(header)
     print("-" * len(header))
@@ -463,7 +464,8 @@ def main(argv: list[str] | None = None) -> int:
             row = {"dataset": ds.name, "estimator": name, **metrics, "update_us": us}
             rows.append(row)
             print(
-                f"{ds.name:<24}{name:<14}{row['tilt_rmse_deg']:7.3f}{row['roll_rmse_deg']:7.3f}"
+                f"{ds.name:<24}{name:<14}{row['total_rmse_deg']:7.3f}"
+                f"{row['heading_rmse_deg']:7.3f}{row['tilt_rmse_deg']:7.3f}{row['roll_rmse_deg']:7.3f}"
                 f"{row['pitch_rmse_deg']:7.3f}{row['yaw_rmse_deg']:7.2f}{row['lag_s']:7.3f}"
                 f"{us:7.1f}",
                 flush=True,
@@ -471,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
         if figure_ds is None and ds.name.startswith("sim-seed"):
             figure_ds = ds
     print()
-    by_name: dict[str, list[float]] = {}
+    broad: dict[str, dict[str, dict]] = {}  # estimator -> dataset -> row
     for ds_name in dict.fromkeys(r["dataset"] for r in rows):
         here = {r["estimator"]: r for r in rows if r["dataset"] == ds_name}
         if "vqf" not in here:
@@ -483,12 +485,29 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{ds_name:<24} best ours: {best['estimator']:<13} tilt / VQF = {ratio:.2f}")
         if ds_name.startswith("broad"):
             for n, r in here.items():
-                by_name.setdefault(n, []).append(r["tilt_rmse_deg"])
-    if by_name:
-        print("\nBROAD, mean tilt RMSE over the trials (deg):")
-        vqf_mean = float(np.mean(by_name["vqf"])) if "vqf" in by_name else math.nan
-        for n, v in sorted(by_name.items(), key=lambda kv: np.mean(kv[1])):
-            print(f"  {n:<14} {np.mean(v):6.3f}   x VQF {np.mean(v) / vqf_mean:5.2f}")
+                broad.setdefault(n, {})[ds_name] = r
+    if broad:
+        # BROAD's own metric: total error (heading included), mean over the trials, and
+        # the worst trial against VQF on the same trial
+        print("\nBROAD, mean RMSE over the trials (deg): total, heading, inclination")
+        vqf_rows = broad.get("vqf", {})
+
+        def mean(n, key):
+            return float(np.mean([r[key] for r in broad[n].values()]))
+
+        for n in sorted(broad, key=lambda n: mean(n, "total_rmse_deg")):
+            worst = max(
+                (r["total_rmse_deg"] / vqf_rows[d]["total_rmse_deg"] for d, r in broad[n].items()
+                 if d in vqf_rows),
+                default=math.nan,
+            )  # fmt: skip
+            vqf_mean = mean("vqf", "total_rmse_deg") if vqf_rows else math.nan
+            print(
+                f"  {n:<14} total {mean(n, 'total_rmse_deg'):6.3f}  heading "
+                f"{mean(n, 'heading_rmse_deg'):6.3f}  inclination {mean(n, 'tilt_rmse_deg'):6.3f}"
+                f"   x VQF {mean(n, 'total_rmse_deg') / vqf_mean:5.2f}  worst trial x VQF"
+                f" {worst:5.2f}"
+            )
     print("\nkinematic KF transition, max |truncated series (6.2) - expm(S(w) Ts)|:")
     for label, rate, ts in (("30 ms (report)", 3.0, 0.03), ("250 Hz", 3.0, 0.004)):
         w = (rate / math.sqrt(3),) * 3

@@ -15,8 +15,10 @@ Measurements (5.17), (5.19), each with the gain (5.10) and covariance update (5.
 - magnetic heading: the azimuth of the measured field turned into NED (field_azimuth),
   at most mag_update_hz. Its correction turns the estimate about the vertical only and
   never touches the bias, so no field, however disturbed (hard iron, a magnet), can tilt
-  the estimate through it; samples whose field strength or dip angle strays from their
-  running means are rejected.
+  the estimate through it; a disturbed field (strength or dip off the reference learnt
+  from undisturbed samples, mag_disturbance.MagDisturbance, after VQF) is not used and
+  the heading holds on the gyro; each heading step is limited to
+  mag_max_correction_rad_s, so the return from a disturbance is a glide, not a jump.
 
 The Jacobians A (5.20) and C (5.21) come from complex-step differentiation (5.26,
 complex_step.complex_step_jacobian) of the functions below, written in complex-safe
@@ -40,6 +42,7 @@ from companion.attitude.base import (
     positive,
 )
 from companion.attitude.complex_step import atan2_cs, complex_step_jacobian
+from companion.attitude.mag_disturbance import MagDisturbance
 from companion.attitude.rotations import (
     down_in_body,
     euler_from_quat,
@@ -161,9 +164,18 @@ class EkfParams(CommonParams):
     heading_var_rad2: variance of the magnetic heading per update.
     mag_update_hz: the heading update runs at most this often (the report's HMC5883L
         gives at most 75 Hz; heading needs no more, and the IMU loop saves the cost).
-    mag_norm_gate, mag_dip_gate_rad: reject a magnetometer sample whose strength differs
-        by more than this fraction, or whose dip differs by more than this angle, from
-        their running means (time constant mag_ref_tau_s).
+    mag_norm_gate, mag_dip_gate_rad, mag_ref_tau_s, mag_min_undisturbed_s, mag_new_s,
+        mag_new_min_gyro_rad_s: magnetic disturbance detection (MagDisturbance): a sample
+        whose strength differs by more than mag_norm_gate (fraction) or whose dip differs
+        by more than mag_dip_gate_rad from the reference (learnt from undisturbed samples,
+        time constant mag_ref_tau_s) is not used; trust returns after
+        mag_min_undisturbed_s; a new field steady for mag_new_s of turning becomes the
+        reference. VQF's defaults (magNormTh 0.1, magDipTh 10 deg, magMinUndisturbedTime
+        0.5 s, magNewTime 20 s, magNewMinGyr 20 deg/s).
+    mag_max_correction_rad_s: the most one second of heading updates may turn the
+        estimate (after a disturbance the heading variance has grown and the first
+        update would otherwise jump by the whole gyro drift); from the first disturbance
+        on, so that a wrong start still converges at once).
     accel_lowpass_tau_s: 0 (default) uses each accelerometer sample; > 0 low-passes it
         in the NED frame first (second-order Butterworth, as VQF), which suits handheld
         motion with short, large accelerations (see HANDHELD).
@@ -200,9 +212,13 @@ class EkfParams(CommonParams):
     rest_gyro_var_factor: float = 10.0
     heading_var_rad2: float = 0.05
     mag_update_hz: float = 50.0
-    mag_norm_gate: float = 0.15
+    mag_norm_gate: float = 0.1
     mag_dip_gate_rad: float = math.radians(10.0)
-    mag_ref_tau_s: float = 30.0
+    mag_ref_tau_s: float = 20.0
+    mag_min_undisturbed_s: float = 0.5
+    mag_new_s: float = 20.0
+    mag_new_min_gyro_rad_s: float = math.radians(20.0)
+    mag_max_correction_rad_s: float = math.radians(5.0)
     initial_angle_var_rad2: float = 0.3
     initial_bias_var: float = 0.01
     bias_limit_rad_s: float = math.radians(10.0)
@@ -230,6 +246,10 @@ class EkfParams(CommonParams):
             "mag_norm_gate",
             "mag_dip_gate_rad",
             "mag_ref_tau_s",
+            "mag_min_undisturbed_s",
+            "mag_new_s",
+            "mag_new_min_gyro_rad_s",
+            "mag_max_correction_rad_s",
             "mag_update_hz",
             "initial_angle_var_rad2",
             "initial_bias_var",
@@ -310,7 +330,14 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         self._q: tuple[float, float, float, float] | None = None
         self._b = (0.0, 0.0, 0.0)
         self._p = np.diag([p.initial_angle_var_rad2] * 3 + [p.initial_bias_var] * 3)
-        self._mag_ref: list[float] | None = None  # running mean of |m| and dip
+        self.mag = MagDisturbance(
+            norm_gate=p.mag_norm_gate,
+            dip_gate_rad=p.mag_dip_gate_rad,
+            ref_tau_s=p.mag_ref_tau_s,
+            min_undisturbed_s=p.mag_min_undisturbed_s,
+            new_s=p.mag_new_s,
+            new_min_gyro_rad_s=p.mag_new_min_gyro_rad_s,
+        )
         self._qd_dt = -1.0
         self._mag_wait_s = 0.0
         self._lp_dt = -1.0
@@ -398,9 +425,13 @@ class ExtendedKalmanFilter(AttitudeEstimator):
                 dx = k * (gyro[i] - b[i])
                 cov = cov - k[:, None] * ph[None, :]
                 q, b = self._inject(q, b, dx)
+        mag_ok = False
         if mag is not None:
             self._mag_wait_s -= dt
-        if mag is not None and self._mag_wait_s <= 0.0 and self._mag_ok(mag, q):
+            w_n = math.sqrt(gyro[0] * gyro[0] + gyro[1] * gyro[1] + gyro[2] * gyro[2])
+            settled = self._tilt_var(cov, q) < SETTLED_VAR_RAD2
+            mag_ok = self.mag.update(mag, down_in_body(q), w_n, dt, tilt_known=settled)
+        if mag_ok and self._mag_wait_s <= 0.0:
             self._mag_wait_s += 1.0 / p.mag_update_hz
             if self._mag_wait_s < 0.0:
                 self._mag_wait_s = 0.0
@@ -424,6 +455,11 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             #   is not vertical. The bias is learnt at rest (zero-rate update).
             # P is updated for the gain actually used (Joseph form of (5.11)).
             along = k[0] * down[0] + k[1] * down[1] + k[2] * down[2]
+            # after a disturbance the step about the vertical, along * nu_h, is limited to
+            # the correction rate: the gain is scaled down and P updated for that gain
+            max_step = p.mag_max_correction_rad_s / p.mag_update_hz
+            if self.mag.episodes and abs(along * nu_h) > max_step:
+                along *= max_step / abs(along * nu_h)
             k[0], k[1], k[2] = along * down[0], along * down[1], along * down[2]
             k[3:] = 0.0
             i_kh = EYE6.copy()
@@ -529,23 +565,3 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         if abs(bx) > lim or abs(by) > lim or abs(bz) > lim:
             bx, by, bz = (max(-lim, min(lim, v)) for v in (bx, by, bz))
         return q, (bx, by, bz)
-
-    def _mag_ok(self, mag, q) -> bool:
-        """Reject magnetometer samples whose strength or dip angle strays from their
-        running means (a magnet or a motor nearby)."""
-        p = self.params
-        norm = math.sqrt(mag[0] * mag[0] + mag[1] * mag[1] + mag[2] * mag[2])
-        # dip: angle between the field and the horizontal, using the estimated down axis
-        w, x, y, z = q
-        down = (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
-        sin_dip = (mag[0] * down[0] + mag[1] * down[1] + mag[2] * down[2]) / norm
-        dip = math.asin(max(-1.0, min(1.0, sin_dip)))
-        ref = self._mag_ref
-        if ref is None:
-            self._mag_ref = [norm, dip]
-            return True
-        alpha = min(1.0, 1.0 / (p.mag_update_hz * p.mag_ref_tau_s))
-        ok = abs(norm / ref[0] - 1.0) <= p.mag_norm_gate and abs(dip - ref[1]) <= p.mag_dip_gate_rad
-        ref[0] += alpha * (norm - ref[0])
-        ref[1] += alpha * (dip - ref[1])
-        return ok

@@ -2,7 +2,8 @@
 take them (bench/estimators.py's figures rest on these).
 
 The error quaternion in the reference frame, q_est q_ref^-1, with its mean heading
-(circular mean over the evaluated samples) removed; tilt = the inclination error
+(circular mean over the evaluated samples) removed; total = the whole error angle
+2 acos(|w|) (BROAD's "total", heading included); tilt = the inclination error
 2 acos(sqrt(w^2 + z^2)), heading = 2 atan(|z/w|); roll, pitch, yaw = the wrapped
 differences of the Euler angles (3.13) after the heading offset is removed; lag_s = the
 cross-correlation peak (4.21) of estimated against true pitch. Quaternion arrays are
@@ -61,6 +62,7 @@ def errors(q_est: np.ndarray, q_ref: np.ndarray, mask: np.ndarray, dt_s: float) 
     e = qmul(rz, e)  # heading offset removed
     d = qmul(e, qconj(r))
     d *= np.sign(d[:, :1] + 1e-300)
+    total = 2 * np.arccos(np.clip(np.abs(d[:, 0]), 0, 1))
     tilt = 2 * np.arccos(np.clip(np.sqrt(d[:, 0] ** 2 + d[:, 3] ** 2), 0, 1))
     heading = 2 * np.arctan(np.abs(d[:, 3] / d[:, 0]))
     diff = euler(e) - euler(r)
@@ -76,6 +78,7 @@ def errors(q_est: np.ndarray, q_ref: np.ndarray, mask: np.ndarray, dt_s: float) 
     pitch_est = np.where(valid, pitch_est, 0.0)
     lag = lag_samples(pitch_est[valid], pitch_ref[valid], max_lag=int(1.0 / dt_s))
     return {
+        "total_rmse_deg": rmse(total),
         "tilt_rmse_deg": rmse(tilt),
         "heading_rmse_deg": rmse(heading),
         "roll_rmse_deg": rmse(diff[:, 0]),

@@ -1,0 +1,74 @@
+"""The mechanisms that make the estimators hold on real data, each on its own (issue 21):
+magnetic disturbance rejection, rest-tested start-up, GPS-aided tilt in a sustained turn,
+gyro bias learnt in flight."""
+
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/attitude_streams.py
+
+from attitude_streams import MAG_NED, make_stream, tilt_error_deg, yaw_error_deg  # noqa: E402
+
+from companion.attitude import make_estimator  # noqa: E402
+from companion.attitude.rotations import euler_from_quat, quat_to_rotmat  # noqa: E402
+
+
+def test_a_magnet_near_the_sensor_moves_the_heading_less_than_5_deg():
+    # A magnet passes the sensor (BROAD's trial 30 kind): for 12 s a field as strong as
+    # the Earth's, pointing up and east, fades in and out over 2 s, while the vehicle
+    # turns and tilts; the raw field's heading then swings by tens of degrees. Before,
+    # 5 s at rest, as a vehicle starts.
+    def omega(t):
+        if t < 5.0:
+            return (0.0, 0.0, 0.0)
+        return (0.3 * math.sin(0.9 * t), 0.25 * math.cos(0.7 * t), 0.25 * math.sin(0.3 * t))
+
+    clean = make_stream(seed=41, duration_s=50, rate_hz=100, omega=omega)
+    t = np.arange(1, len(clean.gyro) + 1) * clean.dt_s
+    fade = np.clip((t - 15.0) / 2.0, 0.0, 1.0) * np.clip((29.0 - t) / 2.0, 0.0, 1.0)
+    magnet_ned = np.linalg.norm(MAG_NED) * np.array([0.0, 0.8, -0.6])
+    r_t = np.array([quat_to_rotmat(q).T for q in clean.quat])  # NED -> body
+    mag = clean.mag + np.einsum("kij,j->ki", r_t, magnet_ned) * fade[:, None]
+    seen = np.einsum("kji,kj->ki", r_t, mag)  # back into NED with the true attitude
+    raw_heading = np.degrees(
+        np.arctan2(seen[:, 1], seen[:, 0]) - math.atan2(MAG_NED[1], MAG_NED[0])
+    )
+    assert np.abs(np.remainder(raw_heading + 180, 360) - 180).max() > 40  # a real disturbance
+    est = make_estimator("ekf")
+    outs = [
+        est.update(g, a, m, dt_s=clean.dt_s)
+        for g, a, m in zip(clean.gyro, clean.accel, mag, strict=True)
+    ]
+    true_yaw = [euler_from_quat(tuple(q))[2] for q in clean.quat]
+    yaw_err = np.array([yaw_error_deg(o.yaw_rad, y) for o, y in zip(outs, true_yaw, strict=True)])
+    offset = np.mean(yaw_err[500:1400])  # before the magnet: what the filter had converged to
+    assert np.abs(yaw_err[500:] - offset).max() < 5.0
+    assert est.mag.episodes >= 1  # it was detected, not merely averaged away
+    # and the return is a glide: no step between samples larger than the gyro's own
+    steps = np.abs(np.diff(np.unwrap([o.yaw_rad for o in outs]))) / clean.dt_s
+    true_steps = np.abs(np.diff(np.unwrap(true_yaw))) / clean.dt_s
+    assert (steps[2900:3300] - true_steps[2900:3300]).max() < math.radians(6.0)
+    tilt = [tilt_error_deg(o.quat_wxyz, q) for o, q in zip(outs, clean.quat, strict=True)]
+    assert max(tilt[500:]) < 1.0
+
+
+def test_a_new_steady_field_becomes_the_reference_after_turning():
+    # A different place (or a new mounting): the field is 20 % stronger for good. Steady
+    # while the vehicle turns, it is taken as the new reference and heading works again.
+    def omega(t):
+        return (0.0, 0.0, math.radians(40.0))
+
+    clean = make_stream(seed=42, duration_s=40, rate_hz=100, omega=omega)
+    strong = replace(
+        clean, mag=np.where(np.arange(len(clean.mag))[:, None] > 1000, 1.2, 1.0) * clean.mag
+    )
+    est = make_estimator("ekf")
+    for g, a, m in zip(strong.gyro, strong.accel, strong.mag, strict=True):
+        est.update(g, a, m, dt_s=clean.dt_s)
+    assert est.mag.episodes == 1
+    assert not est.mag.disturbed
+    assert abs(est.mag.ref[0] / np.linalg.norm(MAG_NED) - 1.2) < 0.02
