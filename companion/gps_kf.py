@@ -77,7 +77,7 @@ hardware sets of the simulator's profiles.
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +85,7 @@ from scipy.linalg import expm
 from scipy.signal import cont2discrete
 from scipy.stats import chi2
 
+from companion.gps_accel import GpsAcceleration
 from companion.gps_kf_params import (
     HARDWARE,
     I_BARO,
@@ -159,6 +160,11 @@ class GpsKalmanFilter:
         self._last_sensor = ""
         self._last_innovation = np.zeros(0)
         self._last_innovation_cov = np.zeros((0, 0))
+        # buffered fusion: the recent prediction steps, each [time_us, x, P (after the
+        # step, before its corrections), Phi, Gamma u, Q_d, corrections [(H, z, R)]]
+        self._history: deque[list] = deque()
+        self.events: list[tuple[int, str]] = []  # resets, said once (pop_events)
+        self.kinematic = GpsAcceleration()  # the vehicle's acceleration, for the attitude
 
     @property
     def initialised(self) -> bool:
@@ -341,10 +347,22 @@ class GpsKalmanFilter:
             # acceleration for seconds.
             bias = self.x[I_BIAS : I_BIAS + 3]
             u = tuple(r @ bias) if inertial else tuple(bias)
-        self.x = phi @ self.x + model.gamma @ np.array(u)  # x = Phi x + Gamma u
+        gu = model.gamma @ np.array(u)
+        self.x = phi @ self.x + gu  # x = Phi x + Gamma u
         self.P = phi @ self.P @ phi.T + q_d  # P = Phi P Phi^T + Q
         self.time_us = int(time_us)
+        self.kinematic.record_yaw(self.time_us, math.atan2(r10, r00))
+        hist = self._history
+        hist.append([self.time_us, self.x.copy(), self.P.copy(), phi, gu, q_d, []])
+        keep_us = (self.params.gps_delay_s + self.params.history_margin_s) * 1e6
+        while len(hist) > 1 and hist[1][0] <= self.time_us - keep_us:
+            hist.popleft()
         return Status.COASTED if coasting else Status.ACCEPTED
+
+    def pop_events(self) -> list[tuple[int, str]]:
+        """What the filter did that the crew should hear (resets), oldest first, once."""
+        out, self.events = self.events, []
+        return out
 
     # ------------------------------------------------------------------ corrections
     def _correct(
@@ -355,15 +373,27 @@ class GpsKalmanFilter:
         r: np.ndarray,
         time_us: int,
         reset_states: tuple[int, ...],
+        *,
+        measured_us: int | None = None,
     ) -> Status:
         """Gated Kalman update (Joseph form) with z = H x + v, v ~ N(0, R).
 
-        On a persistent rejection (longer than reset_after_s) the filter, not the sensor,
-        is taken to be wrong: ``reset_states`` (one per row of z) are solved from the
-        measurement, the others held, and given the measurement's variance.
+        ``measured_us`` earlier than the filter's time (a receiver's delay): the update is
+        made on the state of that time, kept in the history of prediction steps, and the
+        steps since (with the corrections made on them) are run again (EKF2's delayed
+        fusion, done by replay). On a persistent rejection (longer than reset_after_s)
+        the filter, not the sensor, is taken to be wrong: ``reset_states`` (one per row
+        of z) are solved from the measurement, the others held, and given the
+        measurement's variance; the reset is said in ``events``.
         """
-        y = z - h @ self.x  # innovation
-        s = h @ self.P @ h.T + r  # innovation covariance S = H P H^T + R
+        at = self._history_index(measured_us)
+        if at is not None:
+            entry = self._history[at]
+            x, cov = self._replay(at)
+        else:
+            x, cov = self.x, self.P
+        y = z - h @ x  # innovation
+        s = h @ cov @ h.T + r  # innovation covariance S = H P H^T + R
         self._last_sensor, self._last_innovation, self._last_innovation_cov = sensor, y, s
         try:
             d2 = float(y @ np.linalg.solve(s, y))  # Mahalanobis^2, chi-square, len(z) dof
@@ -376,28 +406,66 @@ class GpsKalmanFilter:
             if time_us - since < self.params.reset_after_s * 1e6:
                 return Status.GATED
             self._reset_to(h, z, r, reset_states)
+            self._history.clear()  # the past no longer leads to this state
             self._rejected_since.pop(sensor, None)
+            gone_s = (time_us - since) * 1e-6
+            say = f"position filter reset: {sensor} rejected for {gone_s:.1f} s, set from it"
+            self.events.append((int(time_us), say))
             return Status.RESET
         self._rejected_since.pop(sensor, None)
-        k = np.linalg.solve(s, h @ self.P).T  # K = P H^T S^-1 (S, P symmetric)
-        x_new = self.x + k @ y  # x = x + K y
-        i_kh = np.eye(N_STATES) - k @ h
-        p_new = i_kh @ self.P @ i_kh.T + k @ r @ k.T  # Joseph: P = (I-KH) P (I-KH)^T + K R K^T
-        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(p_new))):
+        updated = _kalman_update(x, cov, h, y, s, r)
+        if updated is None:
             return Status.NUMERICAL
-        self.x = x_new
-        self.P = 0.5 * (p_new + p_new.T)
+        if at is None:
+            self.x, self.P = updated
+            if self._history:
+                self._history[-1][6].append((h, z, r))
+            return Status.ACCEPTED
+        entry[6].append((h, z, r))
+        self.x, self.P = self._replay(at, start=updated)
         return Status.ACCEPTED
 
+    def _history_index(self, measured_us: int | None) -> int | None:
+        """The history entry whose time is the last at or before measured_us; None when
+        the measurement is not older than the newest step (fuse on the present state)."""
+        hist = self._history
+        if measured_us is None or not hist or measured_us >= hist[-1][0]:
+            return None
+        for i in range(len(hist) - 1, -1, -1):
+            if hist[i][0] <= measured_us:
+                return i
+        return 0  # older than the history: the oldest state kept
+
+    def _replay(self, at: int, *, start=None):
+        """The state at entry ``at`` with its corrections (start=None), or from ``start``
+        (that state already corrected), run forward through the later entries."""
+        hist = self._history
+        if start is None:
+            x, cov = hist[at][1], hist[at][2]
+            for h, z, r in hist[at][6]:
+                x, cov = _kalman_update(x, cov, h, z - h @ x, h @ cov @ h.T + r, r) or (x, cov)
+            return x, cov
+        x, cov = start
+        for j in range(at + 1, len(hist)):
+            _, _, _, phi, gu, q_d, corrections = hist[j]
+            x = phi @ x + gu
+            cov = phi @ cov @ phi.T + q_d
+            hist[j][1], hist[j][2] = x.copy(), cov.copy()
+            for h, z, r in corrections:
+                x, cov = _kalman_update(x, cov, h, z - h @ x, h @ cov @ h.T + r, r) or (x, cov)
+        return x, cov
+
     def _correct_direct(
-        self, sensor: str, indices: tuple[int, ...], z, variances, time_us: int
-    ) -> Status:
+        self, sensor: str, indices: tuple[int, ...], z, variances, time_us: int,
+        measured_us: int | None = None,
+    ) -> Status:  # fmt: skip
         """_correct for a measurement of the states ``indices`` themselves, R diagonal."""
         h = np.zeros((len(indices), N_STATES))
         h[np.arange(len(indices)), indices] = 1.0
         return self._correct(
-            sensor, h, np.asarray(z, dtype=float), np.diag(variances), time_us, indices
-        )
+            sensor, h, np.asarray(z, dtype=float), np.diag(variances), time_us, indices,
+            measured_us=measured_us,
+        )  # fmt: skip
 
     def _reset_to(
         self, h: np.ndarray, z: np.ndarray, r: np.ndarray, reset_states: tuple[int, ...]
@@ -436,6 +504,7 @@ class GpsKalmanFilter:
         eph_m: float | None = None,
         epv_m: float | None = None,
         satellites: int | None = None,
+        speed_acc_mps: float | None = None,
     ) -> GpsUpdate:
         """Correct with one GPS fix: horizontal position (lat/lon), speed and course over
         ground, altitude, and the vertical velocity if the receiver gives one.
@@ -446,7 +515,7 @@ class GpsKalmanFilter:
         """
         result = self._update_gps(
             time_us, fix_type, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg,
-            vel_down_mps, eph_m, epv_m, satellites,
+            vel_down_mps, eph_m, epv_m, satellites, speed_acc_mps,
         )  # fmt: skip
         self.counts[f"gps_position:{result.position.value}"] += 1
         self.counts[f"gps_velocity:{result.velocity.value}"] += 1
@@ -455,7 +524,7 @@ class GpsKalmanFilter:
 
     def _update_gps(
         self, time_us, fix_type, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg,
-        vel_down_mps, eph_m, epv_m, satellites,
+        vel_down_mps, eph_m, epv_m, satellites, speed_acc_mps,
     ) -> GpsUpdate:  # fmt: skip
         def every(status: Status) -> GpsUpdate:
             return GpsUpdate(status, status, status)
@@ -464,7 +533,7 @@ class GpsKalmanFilter:
         if rejected is not None:
             return every(rejected)
         numbers = (fix_type, lat_deg, lon_deg, alt_msl_m, speed_mps, course_deg)
-        optional = (vel_down_mps, eph_m, epv_m, satellites)
+        optional = (vel_down_mps, eph_m, epv_m, satellites, speed_acc_mps)
         if not all(_is_number(v) for v in numbers):
             return every(Status.INVALID)
         if not all(v is None or _is_number(v) for v in optional):
@@ -494,25 +563,53 @@ class GpsKalmanFilter:
 
         north, east, down = geodesy.geodetic2ned(lat_deg, lon_deg, alt_msl_m, *self.origin)
         vel_n, vel_e, _ = geodesy.speed_course2ned(speed_mps, course_deg)  # (3.26) fixed
-        pos_var, vel_var = self._receiver_variances(eph_m, epv_m)
+        pos_var, vel_var = self._receiver_variances(eph_m, epv_m, speed_acc_mps)
         t = int(time_us)
-        velocity = self._correct_direct("gps_velocity", (3, 4), (vel_n, vel_e), vel_var[:2], t)
+        m = t - round(p.gps_delay_s * 1e6)  # when the receiver measured it
+        velocity = self._correct_direct(
+            "gps_velocity", (3, 4), (vel_n, vel_e), vel_var[:2], t, measured_us=m
+        )
         if vel_down_mps is not None:
-            self._correct_direct("gps_vel_down", (5,), (float(vel_down_mps),), vel_var[2:], t)
-        position = self._correct_direct("gps_position", (0, 1), (north, east), pos_var[:2], t)
-        altitude = self._correct_direct("gps_altitude", (2,), (down,), pos_var[2:], t)
+            self._correct_direct(
+                "gps_vel_down", (5,), (float(vel_down_mps),), vel_var[2:], t, measured_us=m
+            )
+        if velocity.accepted:  # a gated glitch does not reach the attitude either
+            vd = 0.0 if vel_down_mps is None else float(vel_down_mps)
+            self.kinematic.add_velocity(m, (vel_n, vel_e, vd))
+        position = self._correct_direct(
+            "gps_position", (0, 1), (north, east), pos_var[:2], t, measured_us=m
+        )
+        altitude = self._correct_direct("gps_altitude", (2,), (down,), pos_var[2:], t,
+                                        measured_us=m)  # fmt: skip
         return GpsUpdate(position, velocity, altitude)
 
-    def _receiver_variances(self, eph_m, epv_m) -> tuple[np.ndarray, np.ndarray]:
-        """R from the receiver profile (23.1, 23.2), scaled up when the fix says it is
-        worse than the profile (never down: a receiver's own figure is optimistic)."""
-        receiver = self.params.receiver
+    def kinematic_accel_ned(self) -> tuple[float, float, float] | None:
+        """The vehicle's acceleration (m/s^2, NED) now, from the accepted GPS velocities
+        (companion.gps_accel), or None without recent fixes."""
+        if self.time_us is None or not self.kinematic._yaws:
+            return None
+        return self.kinematic.accel_ned(self.time_us, self.kinematic._yaws[-1][1])
+
+    def _receiver_variances(
+        self, eph_m, epv_m, speed_acc_mps=None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """R from what the receiver reports, as EKF2 does: per horizontal axis
+        (eph / sqrt(2))^2 (eph is sqrt(var_n + var_e), as the profile defines it),
+        vertical epv^2, velocity speed_acc^2 per axis, each at least its floor
+        (gps_pos_floor_m, gps_vel_floor_mps: a receiver's own figure is optimistic
+        near zero). A figure not reported: the receiver profile's (23.1, 23.2)."""
+        p = self.params
+        receiver = p.receiver
         pos_var = np.array(receiver.pos_var_ned_m2, dtype=float)
         vel_var = np.array(receiver.vel_var_ned_m2s2, dtype=float)
-        if eph_m is not None and eph_m > receiver.eph_m:
-            pos_var[:2] *= (eph_m / receiver.eph_m) ** 2
-        if epv_m is not None and epv_m > receiver.epv_m:
-            pos_var[2] *= (epv_m / receiver.epv_m) ** 2
+        floor_p2, floor_v2 = p.gps_pos_floor_m**2, p.gps_vel_floor_mps**2
+        if eph_m is not None and eph_m > 0:
+            pos_var[:2] = max(0.5 * eph_m * eph_m, floor_p2)
+        if epv_m is not None and epv_m > 0:
+            pos_var[2] = max(epv_m * epv_m, floor_p2)
+        if speed_acc_mps is not None and speed_acc_mps > 0:
+            vel_var[:] = max(speed_acc_mps * speed_acc_mps, floor_v2)
+            vel_var[2] *= 1.5**2  # vertical velocity: about 1.5 times worse
         return pos_var, vel_var
 
     def _start(
@@ -613,6 +710,18 @@ class GpsKalmanFilter:
 
 
 # ------------------------------------------------------------------------- helpers
+def _kalman_update(x, cov, h, y, s, r):
+    """x + K y and the Joseph-form P for innovation y with covariance s, or None if the
+    result is not finite."""
+    k = np.linalg.solve(s, h @ cov).T  # K = P H^T S^-1 (S, P symmetric)
+    x_new = x + k @ y  # x = x + K y
+    i_kh = np.eye(N_STATES) - k @ h
+    p_new = i_kh @ cov @ i_kh.T + k @ r @ k.T  # Joseph: P = (I-KH) P (I-KH)^T + K R K^T
+    if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(p_new))):
+        return None
+    return x_new, 0.5 * (p_new + p_new.T)
+
+
 def _is_number(value) -> bool:
     return (
         isinstance(value, int | float | np.floating | np.integer)

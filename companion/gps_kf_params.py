@@ -153,6 +153,17 @@ class GpsKfParams:
     position_valid_limit_m: float = 8.0
     max_predict_dt_s: float = 0.5  # longer gaps in the IMU stream are coasted
     max_measurement_lag_s: float = 0.5  # measurements further from the filter time: stale
+    # The receiver's delay: a fix handed over at t was measured at t - gps_delay_s and is
+    # fused on the state of that time (buffered replay). The simulator's receivers have
+    # none; PX4 assumes 110 ms (EKF2_GPS_DELAY), about what the issue measured on a real
+    # PX4 flight. history_margin_s: the history kept beyond the delay.
+    gps_delay_s: float = 0.0
+    history_margin_s: float = 0.1
+    # R floors on what a fix reports (EKF2_GPS_P_NOISE 0.5 m, EKF2_GPS_V_NOISE 0.3 m/s
+    # are PX4's; ours are lower because the simulator's modern receiver reports 1.8 m
+    # eph and gives no speed accuracy at all)
+    gps_pos_floor_m: float = 0.3
+    gps_vel_floor_mps: float = 0.1
 
     def __post_init__(self) -> None:
         if self.prediction not in ("inertial", "thrust"):
@@ -167,8 +178,15 @@ class GpsKfParams:
             "sonar_sigma_at_ceiling_m", "sonar_ceiling_m", "ground_sigma0_m",
             "vel_down_sigma0_mps", "origin_max_eph_m", "reset_after_s",
             "position_valid_limit_m", "max_predict_dt_s", "max_measurement_lag_s",
+            "history_margin_s", "gps_pos_floor_m", "gps_vel_floor_mps",
         ):  # fmt: skip
             _positive(name, getattr(self, name))
+        _non_negative("gps_delay_s", self.gps_delay_s)
+        if self.gps_delay_s >= self.max_measurement_lag_s:
+            raise ValueError(
+                f"gps_delay_s {self.gps_delay_s} must be below max_measurement_lag_s "
+                f"{self.max_measurement_lag_s}"
+            )
         for name in (
             "accel_bias_psd_m2_s5", "baro_bias_psd_m2_s", "ground_psd_m2_s", "sonar_min_m",
             "sonar_offset_m",
