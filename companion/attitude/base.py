@@ -3,7 +3,8 @@
 One call per IMU sample::
 
     est = make_estimator("ekf")
-    out = est.update(gyro_rad_s, accel_mps2, mag=None, dt_s=0.004, motor_input=None)
+    out = est.update(gyro_rad_s, accel_mps2, mag=None, dt_s=0.004, motor_input=None,
+                     accel_ned_mps2=None)
     out.quat_wxyz, out.roll_rad, out.pitch_rad, out.yaw_rad, out.rates_rad_s
 
 Conventions (docs/ARCHITECTURE.md): body FRD, world NED, quaternion [w, x, y, z] (Hamilton)
@@ -12,6 +13,13 @@ rotating body vectors into NED; Euler angles roll, pitch, yaw applied yaw, pitch
 and level. The magnetometer may be in any unit: only its direction is used. Yaw is
 relative to magnetic north unless the estimator's ``declination_rad`` is set, in which
 case it is relative to true north (yaw_true = yaw_magnetic + declination).
+
+GPS-aided tilt (docs/COMPANION.md): ``accel_ned_mps2`` is the vehicle's own acceleration
+in NED as the GPS/INS filter knows it (companion.gps_accel). The accelerometer measures
+the specific force f = R^T (a - g e_down); with a known, f - R^T a is gravity alone, so
+every estimator's gravity reference holds in a sustained turn, where the accelerometer
+alone says "level". R is taken from the previous estimate (one sample old: the cascade
+with feedback); the first sample, and any sample without it, uses the raw f.
 
 Bad input never corrupts the state: ``update`` checks everything before it changes
 anything. A non-finite value anywhere, a ``dt_s`` that is not positive or a malformed
@@ -130,6 +138,9 @@ class AttitudeEstimator(ABC):
 
     Params: type[CommonParams] = CommonParams
     name: str = ""
+    # True: the estimator takes accel_ned_mps2 into its measurement model itself
+    # (self._kinematic during _update); False: the base removes it from the accelerometer
+    kinematic_in_model: bool = False
 
     def __init__(self, *, params: CommonParams | None = None, **overrides: object) -> None:
         if params is None:
@@ -149,6 +160,8 @@ class AttitudeEstimator(ABC):
 
     def reset(self) -> None:
         """Forget everything: the next update starts as the first."""
+        self._last_quat: tuple[float, float, float, float] | None = self.params.initial_quat_wxyz
+        self._kinematic: Vec3 | None = None
         self._reset_state()
 
     def update(
@@ -159,23 +172,42 @@ class AttitudeEstimator(ABC):
         *,
         dt_s: float,
         motor_input: Sequence[float] | None = None,
+        accel_ned_mps2: Sequence[float] | None = None,
     ) -> AttitudeEstimate:
         """One IMU sample: gyro (rad/s, body), accelerometer (m/s^2, specific force),
         magnetometer (any unit, or None), dt_s (s since the previous sample).
-        ``motor_input`` is used only by the static Kalman filter (see its docstring)."""
+        ``motor_input`` is used only by the static Kalman filter (see its docstring);
+        ``accel_ned_mps2``, the vehicle's acceleration in NED, by every estimator (the
+        module docstring)."""
         dt = check_dt(dt_s)
         g = vec3("gyro_rad_s", gyro_rad_s)
         a = vec3("accel_mps2", accel_mps2)
         m = None if mag is None else vec3("mag", mag)
         u = None if motor_input is None else vec3("motor_input", motor_input)
+        kin = None if accel_ned_mps2 is None else vec3("accel_ned_mps2", accel_ned_mps2)
         p = self.params
+        q = self._last_quat
+        self._kinematic = kin
+        if kin is not None and q is not None and not self.kinematic_in_model:
+            # f - R^T a: the body-frame part of the vehicle's acceleration removed
+            w, x, y, z = q
+            a = (
+                a[0] - ((1 - 2 * (y * y + z * z)) * kin[0] + 2 * (x * y + w * z) * kin[1]
+                        + 2 * (x * z - w * y) * kin[2]),
+                a[1] - (2 * (x * y - w * z) * kin[0] + (1 - 2 * (x * x + z * z)) * kin[1]
+                        + 2 * (y * z + w * x) * kin[2]),
+                a[2] - (2 * (x * z + w * y) * kin[0] + 2 * (y * z - w * x) * kin[1]
+                        + (1 - 2 * (x * x + y * y)) * kin[2]),
+            )  # fmt: skip
         b = p.gyro_bias_rad_s
         g = (g[0] - b[0], g[1] - b[1], g[2] - b[2])
         an = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
         accel_ok = an >= p.min_accel_mps2 and abs(an - p.g_mps2) <= p.accel_gate_mps2
         if m is not None and m[0] * m[0] + m[1] * m[1] + m[2] * m[2] < 1e-24:
             m = None
-        return self._update(g, a, an if accel_ok else 0.0, m, dt, u)
+        out = self._update(g, a, an if accel_ok else 0.0, m, dt, u)
+        self._last_quat = out.quat_wxyz
+        return out
 
     @abstractmethod
     def _reset_state(self) -> None: ...

@@ -114,6 +114,20 @@ def gravity_direction(dx, q):
     return (-2.0 * (x * z - w * y), -2.0 * (y * z + w * x), -(1.0 - 2.0 * (x * x + y * y)))
 
 
+def specific_force_direction(dx, q, kin):
+    """Predicted accelerometer a/g = R^T (kin - e3) for q (x) Exp(dtheta), kin the
+    vehicle's acceleration in NED over g (GPS-aided tilt). Unlike gravity alone it
+    depends on the heading: with a horizontal acceleration known, a heading error is a
+    specific-force error, and the heading becomes observable (as in an INS)."""
+    w, x, y, z = quat_multiply(q, exp_cs(dx[0], dx[1], dx[2]))
+    n, e, d = kin[0], kin[1], kin[2] - 1.0
+    return (
+        (1.0 - 2.0 * (y * y + z * z)) * n + 2.0 * (x * y + w * z) * e + 2.0 * (x * z - w * y) * d,
+        2.0 * (x * y - w * z) * n + (1.0 - 2.0 * (x * x + z * z)) * e + 2.0 * (y * z + w * x) * d,
+        2.0 * (x * z + w * y) * n + 2.0 * (y * z - w * x) * e + (1.0 - 2.0 * (x * x + y * y)) * d,
+    )
+
+
 def inv3_symmetric(s: np.ndarray) -> np.ndarray:
     """Inverse of a symmetric 3 x 3 matrix by cofactors (faster than numpy's LAPACK
     call at this size; S of the accelerometer update is positive definite)."""
@@ -324,6 +338,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
     Params = EkfParams
     name = "ekf"
     params: EkfParams
+    kinematic_in_model = True  # accel_ned_mps2 enters h (specific_force_direction)
 
     def _reset_state(self) -> None:
         p = self.params
@@ -382,8 +397,18 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             # direction would turn a hard shake into a large, one-sided tilt error.
             g0 = p.g_mps2
             # H = [h3, 0]: the accelerometer does not depend on the bias states
-            h3 = complex_step_jacobian(lambda e: gravity_direction(e, q), ZERO3) * g0
-            pred = gravity_direction((0.0, 0.0, 0.0), q)
+            kin = self._kinematic
+            if kin is not None and p.accel_lowpass_tau_s == 0.0:
+                kin = (kin[0] / g0, kin[1] / g0, kin[2] / g0)
+                h3 = complex_step_jacobian(lambda e: specific_force_direction(e, q, kin), ZERO3)
+                h3 *= g0
+                pred = specific_force_direction(ZERO3, q, kin)
+            else:
+                h3 = complex_step_jacobian(lambda e: gravity_direction(e, q), ZERO3) * g0
+                pred = gravity_direction((0.0, 0.0, 0.0), q)
+                if kin is not None:  # the low-pass takes the vehicle's acceleration out first
+                    r_t = quat_to_rotmat(q).T @ np.array(kin)
+                    accel = (accel[0] - r_t[0], accel[1] - r_t[1], accel[2] - r_t[2])
             if p.accel_lowpass_tau_s > 0.0:
                 # while the attitude is still uncertain (start, recovery) the low-pass
                 # would hold gravity in a wrong frame: use the raw sample, and start the

@@ -3,18 +3,14 @@ magnetic disturbance rejection, rest-tested start-up, GPS-aided tilt in a sustai
 gyro bias learnt in flight."""
 
 import math
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
+from attitude_streams import MAG_NED, make_stream, tilt_error_deg, yaw_error_deg
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/attitude_streams.py
-
-from attitude_streams import MAG_NED, make_stream, tilt_error_deg, yaw_error_deg  # noqa: E402
-
-from companion.attitude import make_estimator  # noqa: E402
-from companion.attitude.rotations import euler_from_quat, quat_to_rotmat  # noqa: E402
+from companion.attitude import make_estimator
+from companion.attitude.rotations import euler_from_quat, quat_to_rotmat
+from companion.estimation import FLIGHT_ESTIMATOR_PARAMS
 
 
 def test_a_magnet_near_the_sensor_moves_the_heading_less_than_5_deg():
@@ -72,3 +68,73 @@ def test_a_new_steady_field_becomes_the_reference_after_turning():
     assert est.mag.episodes == 1
     assert not est.mag.disturbed
     assert abs(est.mag.ref[0] / np.linalg.norm(MAG_NED) - 1.2) < 0.02
+
+
+def _coordinated_turn(seed: int, duration_s: float):
+    """A level coordinated turn at 30 deg of bank and 10 m/s: the specific force stays on
+    the body's z axis, so the accelerometer alone says "level"."""
+    from companion.attitude.rotations import quat_from_euler
+
+    bank = math.radians(30.0)
+    speed = 10.0
+    rate = 9.81 * math.tan(bank) / speed  # rad/s about the vertical
+
+    def omega(t):
+        return (0.0, math.sin(bank) * rate, math.cos(bank) * rate)
+
+    def accel_ned(t):
+        return (-speed * rate * math.sin(rate * t), speed * rate * math.cos(rate * t), 0.0)
+
+    def vel_ned(t):
+        return (speed * math.cos(rate * t), speed * math.sin(rate * t), 0.0)
+
+    q0 = quat_from_euler(bank, 0.0, 0.0)
+    return make_stream(seed=seed, duration_s=duration_s, rate_hz=100, omega=omega,
+                       accel_ned=accel_ned, q0=q0, accel_sigma=0.3), vel_ned  # fmt: skip
+
+
+def _fly_turn(name: str, with_gps: bool, *, delay_s: float = 0.1, gps_hz: float = 5.0):
+    from companion.gps_accel import GpsAcceleration
+
+    stream, vel_ned = _coordinated_turn(seed=43, duration_s=60)
+    # yaw against true north (the stream's field has a declination), as with GPS; a gyro
+    # calibrated at rest; the turn is under way with the attitude known to a degree or two
+    extra = dict(FLIGHT_ESTIMATOR_PARAMS.get(name, {}))  # the companion's settings
+    if name == "ekf":
+        extra = {"initial_bias_var": math.radians(0.5) ** 2,
+                 "initial_angle_var_rad2": math.radians(2.0) ** 2}  # fmt: skip
+    declination = math.atan2(MAG_NED[1], MAG_NED[0])
+    est = make_estimator(
+        name, initial_quat_wxyz=tuple(stream.quat[0]), declination_rad=declination, **extra
+    )
+    kin = GpsAcceleration()
+    rng = np.random.default_rng(7)
+    period = round(100 / gps_hz)
+    tilt = []
+    if with_gps:  # the turn was under way before: its fixes are there
+        for j in (3, 2, 1):
+            kin.add_velocity(round((-j / gps_hz - delay_s) * 1e6), vel_ned(-j / gps_hz - delay_s))
+    for k in range(len(stream.gyro)):
+        t = (k + 1) * stream.dt_s
+        a_ned = None
+        if with_gps:
+            if k % period == 0:  # the fix measured delay_s ago arrives now
+                v = np.array(vel_ned(t - delay_s)) + 0.1 * rng.standard_normal(3)
+                kin.add_velocity(round((t - delay_s) * 1e6), tuple(v))
+            a_ned = kin.accel_ned(round(t * 1e6), euler_from_quat(est._last_quat)[2])
+        o = est.update(
+            stream.gyro[k], stream.accel[k], stream.mag[k], dt_s=stream.dt_s, accel_ned_mps2=a_ned
+        )
+        if with_gps:
+            kin.record_yaw(round(t * 1e6), o.yaw_rad)
+        tilt.append(tilt_error_deg(o.quat_wxyz, stream.quat[k]))
+    return np.array(tilt)
+
+
+def test_a_sustained_banked_turn_keeps_tilt_with_gps_and_drifts_without():
+    for name in ("ekf", "cf1"):
+        with_gps = _fly_turn(name, True)
+        without = _fly_turn(name, False)
+        assert with_gps.max() < 2.0, name
+        # pulled toward "level" (the flight settings lean on the gyro: measured 10.7 and 4.7)
+        assert without.max() > max(4.0, 2.0 * with_gps.max()), name
