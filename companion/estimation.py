@@ -2,6 +2,19 @@
 
 gyro calibration (19.2) -> attitude estimator -> GPS/INS filter (at the control rate).
 
+Start-up is honest about rest: the first GYRO_CAL_S of samples are a calibration
+window, used for the gyro bias only if it tests as rest (calibration.gyro_bias_from_rest:
+gyro spread and accelerometer norm); otherwise the estimator starts without a bias
+(the EKF with its uncalibrated bias variance, and learns it) and says so. Either way the
+initial attitude is the window's mean accelerometer (tilt) and magnetometer (heading),
+not one sample. ``estimator_ok`` (arming) waits until the estimate has converged: the
+EKF's own tilt and bias sigmas, or for the filters without a covariance, their tilt
+against the accelerometer's (the vehicle on the ground); once converged it stays so
+but for a non-finite or over-tilted estimate (the in-flight estimator failsafe).
+
+GPS-aided attitude: each sample gives the estimator the vehicle's acceleration in NED
+from the GPS/INS filter's accepted velocities (companion.gps_accel; docs/COMPANION.md).
+
 The companion's pipeline (companion/pipeline.py) runs it in flight; ``quad-logs replay``
 runs the same class over a recorded or imported log, so a replay is the companion's own
 code with the companion's own settings, not a copy.
@@ -12,12 +25,20 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from companion.attitude import make_estimator
+import numpy as np
+
+from companion.attitude import ESTIMATORS, SETTINGS
+from companion.attitude.calibration import gyro_bias_from_rest
+from companion.attitude.rotations import initial_euler, quat_from_euler, quat_to_rotmat
+from companion.attitude.settings import CALIBRATED_BIAS_VAR
 from companion.gps_kf import GpsKalmanFilter, hardware_params
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
 
-GYRO_CAL_S = 2.0  # gyro bias from the first seconds at rest (19.2)
+GYRO_CAL_S = 2.0  # gyro bias from the first seconds, if they are at rest (19.2)
 CONVERGE_S = 3.0  # then let the estimator settle before allowing arming
+CONVERGED_TILT_SIGMA_RAD = math.radians(2.0)  # EKF: tilt known to this (1 sigma)
+CONVERGED_BIAS_SIGMA_RAD_S = math.radians(0.5)  # EKF: gyro bias known to this
+CONVERGED_TILT_AGREE_RAD = math.radians(3.0)  # others: tilt against the accelerometer's
 SONAR_HEIGHT_LANDED_M = 0.10  # the sonar's reading when the vehicle stands on the ground
 # The vertical flies on the barometer (and the sonar near the ground): GPS altitude is
 # given almost no weight, since its metres of noise, and the filter's reset to it after
@@ -31,26 +52,9 @@ BARO_EVERY = 2  # control periods per barometer correction (25 Hz)
 MAX_TILT_RAD = math.radians(60.0)
 
 
-# Flight settings of each estimator (the report's defaults are for a vehicle on a bench).
-# In flight this vehicle's accelerometer sees little of the tilt while it accelerates
-# (thrust along body z, the horizontal specific force is only drag), so with the gyro
-# bias calibrated at rest (19.2) every filter should lean on the gyro for tens of
-# seconds. Tilt RMSE on the seed sensors, 60 s survey of bench/flights.py (seed 0,
-# truth-flown), report defaults -> these: cf1 5.26 -> 1.36 deg, cf2 5.87 -> 1.41,
-# kinematic_kf 5.76 -> 1.61, static_kf 5.75 -> 1.27 (0.70 on the modern sensors; its yaw
-# measurement variance mattered most). ekf: its defaults are for flight (adaptive R, rest
-# detection) but its initial gyro-bias variance, (0.1 rad/s)^2, is for an uncalibrated gyro
-# (19.2); calibrated here, (0.5 deg/s)^2 (the 2 s mean's own error is 0.004 deg/s). With
-# (0.1 rad/s)^2 the bias, not learnt in motion, kept the tilt variance at ~4 deg, the
-# drag-dominated accelerometer steered the tilt and the closed-loop hover of
-# tests/flight/test_control_flight.py oscillated to 17.7 deg; with this, 0.04 deg.
-FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {
-    "cf1": {"tau_s": 20.0},
-    "cf2": {"kp": 0.05, "ki": 0.001},
-    "kinematic_kf": {"accel_var": (0.1, 0.1, 0.1), "tilt_noise_var_per_s": 2e-7},
-    "static_kf": {"angle_var": (2.7, 2.7, 0.1), "angle_psd": 1e-8, "bias_psd": 1e-10},
-    "ekf": {"initial_bias_var": math.radians(0.5) ** 2},
-}
+# The settings, one set: companion.attitude.settings.SETTINGS. This view of what differs
+# from the report's defaults is kept for the modules that import it from here.
+FLIGHT_ESTIMATOR_PARAMS: dict[str, dict] = {name: SETTINGS.changed(name) for name in ESTIMATORS}
 
 
 class Estimation:
@@ -70,26 +74,35 @@ class Estimation:
         estimator_params: dict | None = None,
         declination_deg: float = 0.0,
         say: Callable[[str], None] | None = None,
+        gps_delay_s: float = 0.0,
+        gps_aided_attitude: bool = True,
     ):
         self.control_period_s = control_period_s
-        est_params = {**FLIGHT_ESTIMATOR_PARAMS.get(estimator, {}), **(estimator_params or {})}
+        self.estimator_name = estimator
+        est_params = {**SETTINGS.changed(estimator), **(estimator_params or {})}
         if declination_deg:
             est_params.setdefault("declination_rad", math.radians(declination_deg))
-        self.estimator = make_estimator(estimator, **est_params)
+        self._overrides = dict(estimator_params or {})
+        self._declination_rad = math.radians(declination_deg)
+        self.estimator = ESTIMATORS[estimator](params=self._params())
         self.estimator_params = est_params  # the settings actually used (logged in meta)
+        self.gps_aided_attitude = gps_aided_attitude
         kf_params = hardware_params(
             gps_profile,
             sonar_offset_m=SONAR_HEIGHT_LANDED_M,
             position_valid_limit_m=POSITION_VALID_LIMIT_M[gps_profile],
+            gps_delay_s=gps_delay_s,
         )
         self.kf = GpsKalmanFilter(params=kf_params)
         self.say = say or (lambda text: None)
         self.time_us: int | None = None
         self.t0_us: int | None = None
-        self._gyro_sum = [0.0, 0.0, 0.0]
-        self._gyro_n = 0
+        self._window: list[tuple] = []  # (gyro, accel, mag) of the calibration window
         self.gyro_bias = (0.0, 0.0, 0.0)
-        self.calibrated = False
+        self.calibrated = False  # the calibration window is over (at rest or not)
+        self.rest_at_start = False  # ... and it tested as rest: the bias is from it
+        self.converged = False
+        self._accel_lp: list[float] | None = None
         self.att = None
         self.last_gps: GpsReading | None = None
         self.last_gps_us = -(10**12)
@@ -103,6 +116,68 @@ class Estimation:
         self._pending_gps: GpsReading | None = None
         self._pending_sonar: tuple[int, float | None] | None = None
         self.rejected: dict[str, int] = {}
+
+    def _params(self, **startup: object):
+        """The estimator's parameters: the settings, what start-up measured, then the
+        caller's overrides (which win)."""
+        extra = {"declination_rad": self._declination_rad} if self._declination_rad else {}
+        extra.update(startup)
+        valid = {f for f in type(SETTINGS.params(self.estimator_name)).__dataclass_fields__}
+        extra = {k: v for k, v in extra.items() if k in valid}
+        return SETTINGS.params(self.estimator_name, **{**extra, **self._overrides})
+
+    def _finish_calibration(self) -> None:
+        """The end of the calibration window: bias if it was rest, the initial attitude
+        from its mean, a fresh estimator started there."""
+        gyro = np.array([w[0] for w in self._window])
+        accel = np.array([w[1] for w in self._window])
+        mags = [w[2] for w in self._window if w[2] is not None]
+        startup: dict[str, object] = {}
+        try:
+            rest = gyro_bias_from_rest(gyro, accel)
+            self.gyro_bias = rest.bias_rad_s
+            self.rest_at_start = True
+            startup["initial_bias_var"] = CALIBRATED_BIAS_VAR
+            self.say(
+                "gyro calibrated at rest: bias "
+                + ", ".join(f"{math.degrees(b):.2f}" for b in self.gyro_bias) + " deg/s"
+            )  # fmt: skip
+        except ValueError as exc:
+            self.say(f"gyro not calibrated, no rest at start-up ({exc}): bias to be learnt")
+        a_mean = tuple(accel.mean(axis=0).tolist())
+        m_mean = tuple(np.mean(mags, axis=0).tolist()) if mags else None
+        roll, pitch, yaw = initial_euler(
+            None, a_mean, float(np.linalg.norm(a_mean)), m_mean, self._declination_rad
+        )
+        startup["initial_quat_wxyz"] = quat_from_euler(roll, pitch, yaw)
+        self.estimator = ESTIMATORS[self.estimator_name](params=self._params(**startup))
+        self._window = []
+        self.calibrated = True
+
+    def _check_converged(self, att, accel) -> bool:
+        """Once true, stays true (see the module docstring)."""
+        if self.converged:
+            return True
+        if self.time_s < GYRO_CAL_S + CONVERGE_S:
+            return False
+        cov = att.covariance
+        if cov is not None and cov.shape[0] >= 6:
+            d = quat_to_rotmat(att.quat_wxyz)[2]  # down in the body
+            tilt_var = 0.5 * (float(np.trace(cov[:3, :3])) - float(d @ cov[:3, :3] @ d))
+            bias_sigma = math.sqrt(float(np.max(np.diag(cov)[3:6])))
+            ok = tilt_var < CONVERGED_TILT_SIGMA_RAD**2 and bias_sigma < CONVERGED_BIAS_SIGMA_RAD_S
+        else:
+            lp = self._accel_lp
+            r = quat_to_rotmat(att.quat_wxyz)
+            down_est = r[2]
+            a = np.array(lp)
+            ok = float(np.arccos(np.clip(-a @ down_est / np.linalg.norm(a), -1, 1))) < (
+                CONVERGED_TILT_AGREE_RAD
+            )
+        if ok:
+            self.converged = True
+            self.say(f"attitude estimate converged ({self.estimator_name})")
+        return ok
 
     @property
     def time_s(self) -> float:
@@ -138,39 +213,38 @@ class Estimation:
         if self.t0_us is None:
             self.t0_us = imu.time_us
         self.step_count += 1
-        # -- calibration (19.2): gyro bias from the first seconds at rest
-        if not self.calibrated:
-            for k in range(3):
-                self._gyro_sum[k] += imu.gyro_rad_s[k]
-            self._gyro_n += 1
-            if self.time_s >= GYRO_CAL_S:
-                self.gyro_bias = tuple(s / self._gyro_n for s in self._gyro_sum)
-                self.calibrated = True
-                self.estimator.reset()
-                self.say(
-                    "gyro calibrated: bias "
-                    + ", ".join(f"{math.degrees(b):.2f}" for b in self.gyro_bias) + " deg/s"
-                )  # fmt: skip
-            return False
-        gyro = tuple(g - b for g, b in zip(imu.gyro_rad_s, self.gyro_bias, strict=True))
-        # -- attitude
         ofs = mag_offset_gauss
         mag = (
             (imu.mag_gauss[0] - ofs[0], imu.mag_gauss[1] - ofs[1], imu.mag_gauss[2] - ofs[2])
             if all(math.isfinite(v) for v in imu.mag_gauss) else None
         )  # fmt: skip
+        # -- calibration (19.2): the gyro bias from the first seconds, if they are rest
+        if not self.calibrated:
+            self._window.append((imu.gyro_rad_s, imu.accel_mps2, mag))
+            if self.time_s >= GYRO_CAL_S:
+                self._finish_calibration()
+            return False
+        gyro = tuple(g - b for g, b in zip(imu.gyro_rad_s, self.gyro_bias, strict=True))
+        # -- attitude, its gravity reference corrected by the GPS/INS filter's acceleration
+        kin = self.kf.kinematic_accel_ned() if self.gps_aided_attitude else None
         try:
             self.att = self.estimator.update(gyro, imu.accel_mps2, mag, dt_s=dt_s,
-                                             motor_input=motor_input)  # fmt: skip
+                                             motor_input=motor_input,
+                                             accel_ned_mps2=kin)  # fmt: skip
         except ValueError:
             self._reject("estimator input")
             return False
         att = self.att
+        lp = self._accel_lp
+        if lp is None:
+            lp = self._accel_lp = list(imu.accel_mps2)
+        for k in range(3):  # 1 s low-pass of the accelerometer, for the convergence test
+            lp[k] += min(1.0, dt_s) * (imu.accel_mps2[k] - lp[k])
         tilt_ok = abs(att.roll_rad) < MAX_TILT_RAD and abs(att.pitch_rad) < MAX_TILT_RAD
         self.estimator_ok = (
-            self.time_s >= GYRO_CAL_S + CONVERGE_S
-            and all(math.isfinite(v) for v in att.quat_wxyz)
+            all(math.isfinite(v) for v in att.quat_wxyz)
             and tilt_ok
+            and self._check_converged(att, imu.accel_mps2)
         )
         # -- position. The filter runs at the control rate: one prediction with the mean
         # specific force of the period (always the same step, so its discrete model is
@@ -221,3 +295,5 @@ class Estimation:
         if self._baro_count >= BARO_EVERY:
             self._baro_count = 0
             kf.update_baro(time_us=imu.time_us, baro_alt_m=imu.baro_alt_m)
+        for _, text in kf.pop_events():  # resets of the position filter, said
+            self.say(text)

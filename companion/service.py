@@ -140,8 +140,10 @@ class CompanionService:
         g = pl.last_gps
         health = 0
         if pl.calibrated:
-            health |= GYRO | ACCEL | BARO
-        if pl.estimator_ok:
+            health |= ACCEL | BARO
+        if pl.calibrated and (pl.estimation.rest_at_start or pl.estimator_ok):
+            health |= GYRO  # without a rest at start-up: once its bias has been learnt
+        if pl.estimator_ok:  # converged (companion/estimation.py): arming waits for it
             health |= MAG | AHRS
         if nav is not None and nav.gps_ok:
             health |= GPS

@@ -203,11 +203,14 @@ class ControlLoop:
             self.t_fly = veh.time_s
         if estimator is not None:
             from companion.attitude import make_estimator
+            from companion.attitude.settings import CALIBRATED_BIAS_VAR
 
+            # as the companion's start-up after a rest calibration (companion/estimation.py)
+            startup = {"initial_bias_var": CALIBRATED_BIAS_VAR} if estimator == "ekf" else {}
             self.est = make_estimator(
                 estimator,
                 declination_rad=math.radians(config.mag_field.declination_deg),
-                **(estimator_params or {}),
+                **{**startup, **(estimator_params or {})},
             )
         if position == "gps_kf" or altitude == "gps_kf":
             from companion.gps_kf import RECEIVERS, GpsKalmanFilter, GpsKfParams

@@ -17,14 +17,8 @@ from companion.attitude.cf1 import Cf1Params, FirstOrderComplementaryFilter
 from companion.attitude.cf2 import Cf2Params, SecondOrderComplementaryFilter
 from companion.attitude.ekf import EkfParams, ExtendedKalmanFilter
 from companion.attitude.kinematic_kf import KinematicKalmanFilter, KinematicKfParams
+from companion.attitude.settings import DEFAULT_ESTIMATOR, SETTINGS, EstimatorSettings
 from companion.attitude.static_kf import StaticKalmanFilter, StaticKfParams
-
-# The companion's default: the best tilt in closed-loop flight with its flight settings
-# (companion/pipeline.py: 1.36 deg on the seed sensors, 0.88 modern, VQF 3.9 / 4.1).
-# The flight-robust EKF, which bench/estimators.py ranks first, flies again since cd350ed
-# (the closed-loop hover test, the SITL survey: docs/SITL.md), with the best attitude and
-# the highest cost per IMU sample; cf1 stays the default.
-DEFAULT_ESTIMATOR = "cf1"
 
 ESTIMATORS: dict[str, type[AttitudeEstimator]] = {
     "cf1": FirstOrderComplementaryFilter,
@@ -47,6 +41,8 @@ def make_estimator(name: str, **params: object) -> AttitudeEstimator:
 __all__ = [
     "DEFAULT_ESTIMATOR",
     "ESTIMATORS",
+    "SETTINGS",
+    "EstimatorSettings",
     "AttitudeEstimate",
     "AttitudeEstimator",
     "Cf1Params",

@@ -38,10 +38,20 @@ class GyroRest:
     variance_rad2_s2: tuple[float, float, float]  # (19.5): R of the gyro
 
 
-def gyro_bias_from_rest(gyro_rad_s, *, max_std_rad_s: float = math.radians(1.0)) -> GyroRest:
+def gyro_bias_from_rest(
+    gyro_rad_s,
+    accel_mps2=None,
+    *,
+    max_std_rad_s: float = math.radians(1.0),
+    g_mps2: float = 9.81,
+    max_accel_dev_mps2: float = 0.5,
+) -> GyroRest:
     """Mean and variance of the gyro over a rest period (19.2: five minutes on a flat
-    surface; a few seconds suffice for the mean). ValueError if any axis moves more
-    than max_std_rad_s (the vehicle was not at rest)."""
+    surface; a few seconds suffice for the mean). ValueError if any gyro axis moves more
+    than max_std_rad_s, or (with the accelerometer of the same samples) if the specific
+    force's norm strays more than max_accel_dev_mps2 from g in RMS or on average: the
+    vehicle was not at rest (propellers spinning, rocking, carried), and its mean gyro
+    is not the bias (a real log took 4.9 deg/s so)."""
     g = _samples("gyro_rad_s", gyro_rad_s, 10)
     std = g.std(axis=0, ddof=1)
     if (std > max_std_rad_s).any():
@@ -49,6 +59,15 @@ def gyro_bias_from_rest(gyro_rad_s, *, max_std_rad_s: float = math.radians(1.0))
             f"not a rest period: gyro standard deviation {std.tolist()} rad/s exceeds "
             f"{max_std_rad_s} rad/s"
         )
+    if accel_mps2 is not None:
+        a = _samples("accel_mps2", accel_mps2, 10)
+        dev = np.linalg.norm(a, axis=1) - g_mps2
+        rms = float(np.sqrt(np.mean((dev - dev.mean()) ** 2)))
+        if rms > max_accel_dev_mps2 or abs(float(dev.mean())) > max_accel_dev_mps2:
+            raise ValueError(
+                f"not a rest period: accelerometer norm {g_mps2 + dev.mean():.2f} m/s^2 "
+                f"(RMS {rms:.2f} about it), g is {g_mps2}"
+            )
     return GyroRest(tuple(g.mean(axis=0).tolist()), tuple((std**2).tolist()))
 
 

@@ -1,0 +1,91 @@
+"""The companion's one set of estimator settings: what it flies with and what every
+benchmark and replay reports (issue 21: no per-dataset presets).
+
+Each estimator's own Params class keeps the report's parameters as its defaults (the
+library as the report describes it); ``SETTINGS`` holds, typed and validated by those
+classes, what the companion uses instead, and why, measured:
+
+- cf1, cf2, kinematic_kf, static_kf: in flight this vehicle's accelerometer sees little
+  of the tilt while it accelerates (thrust along body z, the horizontal specific force
+  is only drag), so with the gyro bias calibrated at rest (19.2) each leans on the gyro
+  for tens of seconds. Tilt RMSE on the seed sensors, 60 s survey of bench/flights.py
+  (seed 0, truth-flown), report defaults -> these: cf1 5.26 -> 1.36 deg, cf2 5.87 ->
+  1.41, kinematic_kf 5.76 -> 1.61, static_kf 5.75 -> 1.27 (0.70 on the modern sensors;
+  its yaw measurement variance mattered most). With GPS the gravity reference is
+  corrected by the vehicle's acceleration (base.py), which these settings keep.
+- ekf: see EKF below.
+
+Start-up (companion/estimation.py) adds what it measured: the gyro's rest variance, and
+for the EKF the bias variance left by the rest calibration (or none, when the start
+was not at rest). Nothing here is chosen from a dataset's name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+from companion.attitude.base import CommonParams
+from companion.attitude.cf1 import Cf1Params
+from companion.attitude.cf2 import Cf2Params
+from companion.attitude.ekf import EkfParams
+from companion.attitude.kinematic_kf import KinematicKfParams
+from companion.attitude.static_kf import StaticKfParams
+
+# The default estimator of the companion, of quad-logs replay and of the benchmarks:
+# written here once (companion.attitude re-exports it).
+DEFAULT_ESTIMATOR = "cf1"
+
+# The EKF: one setting for flight and for an IMU moved by hand. Adaptive accelerometer R
+# (its innovations' low-frequency power decides, at run time, how much the accelerometer
+# is worth: a drag-dominated flight without GPS gets the gyro, a GPS-aided one or a hand
+# at rest gets the accelerometer); the initial bias variance is set at start-up.
+EKF = EkfParams()
+
+# Gyro bias variance after a rest calibration: (0.5 deg/s)^2 (the 2 s mean's own error
+# is 0.004 deg/s; the rest is temperature drift). With the uncalibrated (0.1 rad/s)^2
+# and the bias not learnt in motion, the closed-loop hover of
+# tests/flight/test_control_flight.py oscillated to 17.7 deg; with this, 0.04 deg.
+CALIBRATED_BIAS_VAR = math.radians(0.5) ** 2
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """One Params per estimator (each validates itself)."""
+
+    cf1: Cf1Params = field(default_factory=lambda: Cf1Params(tau_s=20.0))
+    cf2: Cf2Params = field(default_factory=lambda: Cf2Params(kp=0.05, ki=0.001))
+    kinematic_kf: KinematicKfParams = field(
+        default_factory=lambda: KinematicKfParams(
+            accel_var=(0.1, 0.1, 0.1), tilt_noise_var_per_s=2e-7
+        )
+    )
+    static_kf: StaticKfParams = field(
+        default_factory=lambda: StaticKfParams(
+            angle_var=(2.7, 2.7, 0.1), angle_psd=1e-8, bias_psd=1e-10
+        )
+    )
+    ekf: EkfParams = field(default_factory=lambda: EKF)
+
+    def params(self, name: str, **overrides: object) -> CommonParams:
+        """The settings of estimator ``name`` with overrides (ValueError: unknown name or
+        parameter, or an invalid value)."""
+        names = [f.name for f in fields(self)]
+        if name not in names:
+            raise ValueError(f"unknown estimator {name!r}; valid: {sorted(names)}")
+        base = getattr(self, name)
+        valid = {f.name for f in fields(base)}
+        unknown = sorted(set(overrides) - valid)
+        if unknown:
+            raise ValueError(f"{name}: unknown parameter(s) {unknown}; valid: {sorted(valid)}")
+        return replace(base, **overrides)
+
+    def changed(self, name: str) -> dict:
+        """The fields of ``name`` that differ from its Params class's defaults (the report's)."""
+        p = getattr(self, name)
+        default = type(p)()
+        return {f.name: getattr(p, f.name) for f in fields(p)
+                if getattr(p, f.name) != getattr(default, f.name)}  # fmt: skip
+
+
+SETTINGS = EstimatorSettings()
