@@ -12,6 +12,8 @@ Datasets
   the flight's own turns (calibration.mag_hard_iron with tilt from a 6D EKF run) and
   removed for every estimator alike. Errors are taken while airborne, from 5 s after
   take-off.
+Our estimators run with the companion's settings (companion/attitude/settings.py, one
+set for every dataset), not the report's defaults.
 - broad-<trial>: the six BROAD trials in ../shared/data/broad (CC-BY-4.0, Laidig et al.
   2021), errors over the trial's movement phase; the gyro bias from the rest before it.
 
@@ -46,9 +48,9 @@ if str(REPO) not in sys.path:
 
 from companion.attitude import ESTIMATORS, make_estimator  # noqa: E402
 from companion.attitude.calibration import gyro_bias_from_rest, mag_hard_iron  # noqa: E402
-from companion.attitude.ekf import HANDHELD  # noqa: E402
 from companion.attitude.metrics import Q_ENU_NED, errors, euler, qmul  # noqa: E402
 from companion.attitude.rotations import expm_s, expm_s_series  # noqa: E402
+from companion.attitude.settings import CALIBRATED_BIAS_VAR, SETTINGS  # noqa: E402
 
 SHARED = REPO.parent / "shared"
 BROAD_DIR = SHARED / "data" / "broad"
@@ -177,21 +179,22 @@ def broad_dataset(trial: str, move_s: float | None = None) -> Dataset:
 
 
 # -- estimators -------------------------------------------------------------------------
-VARIANTS = {"ekf_handheld": ("ekf", HANDHELD)}  # our presets, reported as extra rows
-OURS = (*ESTIMATORS, *VARIANTS)
+OURS = tuple(ESTIMATORS)
 
 
 def our_params(name: str, ds: Dataset) -> tuple[str, dict]:
-    """Estimator and parameters: defaults, plus what the boot calibration measured (the
-    rest-period gyro variance as the gyro's R/Q, 6.3) and the sample period for the
-    static KF's design."""
-    base, params = VARIANTS.get(name, (name, {}))
-    params = dict(params)
-    if base in ("ekf", "kinematic_kf"):
+    """Estimator and parameters: the companion's one setting (companion/attitude/
+    settings.py), plus what its start-up measures: the rest calibration (the rest-period
+    gyro variance as the gyro's R/Q, 6.3; for the EKF the calibrated bias variance) and
+    the sample period for the static KF's design."""
+    params = SETTINGS.changed(name)
+    if name in ("ekf", "kinematic_kf"):
         params["gyro_var_rad2_s2"] = ds.gyro_var
-    if base == "static_kf":
+    if name == "ekf":
+        params["initial_bias_var"] = CALIBRATED_BIAS_VAR
+    if name == "static_kf":
         params["dt_s"] = ds.dt_s
-    return base, params
+    return name, params
 
 
 def run_ours(name: str, ds: Dataset) -> tuple[np.ndarray, float]:

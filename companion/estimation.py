@@ -103,6 +103,7 @@ class Estimation:
         self.rest_at_start = False  # ... and it tested as rest: the bias is from it
         self.converged = False
         self._accel_lp: list[float] | None = None
+        self._last_mag_raw: tuple | None = None
         self.att = None
         self.last_gps: GpsReading | None = None
         self.last_gps_us = -(10**12)
@@ -218,6 +219,13 @@ class Estimation:
             (imu.mag_gauss[0] - ofs[0], imu.mag_gauss[1] - ofs[1], imu.mag_gauss[2] - ofs[2])
             if all(math.isfinite(v) for v in imu.mag_gauss) else None
         )  # fmt: skip
+        # A magnetometer slower than the IMU repeats its last sample: only a new one is a
+        # measurement (a real PX4 log has it at 2 Hz; held over 0.5 s of a turn at
+        # 100 deg/s, a stale field is 50 deg of heading error)
+        if imu.mag_gauss == self._last_mag_raw:
+            mag = None
+        else:
+            self._last_mag_raw = imu.mag_gauss
         # -- calibration (19.2): the gyro bias from the first seconds, if they are rest
         if not self.calibrated:
             self._window.append((imu.gyro_rad_s, imu.accel_mps2, mag))

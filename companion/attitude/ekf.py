@@ -168,7 +168,7 @@ class EkfParams(CommonParams):
         from the Q/R search of 6.4 (tuning.tune_kalman) on simulated flights with seeds
         11-13 (not the benchmark's): tilt then follows the calibrated gyro and the
         accelerometer only removes slow drift, and at rest (accel_rest_var_mps2) it
-        takes over. For handheld motion see HANDHELD.
+        takes over. The companion's one setting: companion/attitude/settings.py.
     accel_adaptive, accel_adaptive_tau_s, accel_adaptive_avg_s: adaptive R in motion
         (ExtendedKalmanFilter._adaptive_r), between accel_rest_var_mps2 and
         accel_var_mps2; off, R is accel_var_mps2.
@@ -192,7 +192,7 @@ class EkfParams(CommonParams):
         on, so that a wrong start still converges at once).
     accel_lowpass_tau_s: 0 (default) uses each accelerometer sample; > 0 low-passes it
         in the NED frame first (second-order Butterworth, as VQF), which suits handheld
-        motion with short, large accelerations (see HANDHELD).
+        motion with short, large accelerations (the companion uses 2 s, settings.py).
     accel_rest_var_mps2: R of the accelerometer while at rest (the report's rest R,
         19.4, g^2 * 2.3e-4 = 0.022, with margin).
     rest_*: rest detection (RestDetector): the gyro, accelerometer and magnetometer
@@ -272,21 +272,6 @@ class EkfParams(CommonParams):
             positive(name, getattr(self, name))
 
 
-# For an IMU moved by hand (short, large accelerations, fast turns; BROAD): low-pass
-# the accelerometer in the gyro's frame and trust it more, let the attitude walk more
-# (attitude_psd, the default before the flight tuning) and learn the gyro bias in
-# motion too. The low-pass time constant and R were chosen by the Q/R search of 6.4 on
-# BROAD trial 10 (slow translation); bench/estimators.py reports the preset on all six
-# trials as "ekf_handheld".
-HANDHELD = {
-    "accel_lowpass_tau_s": 2.0,
-    "accel_var_mps2": 1.0,
-    "accel_adaptive": False,
-    "bias_from_accel_in_motion": True,
-    "attitude_psd": 1e-6,
-}
-
-
 class RestDetector:
     """Rest: the gyro, accelerometer and magnetometer stay close to their low-pass
     values (RMS deviation, first-order filters) and the low-passed |a| close to g, for
@@ -355,6 +340,8 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         )
         self._qd_dt = -1.0
         self._mag_wait_s = 0.0
+        self._since_mag_s = 0.0
+        self._since_heading_s = 0.0
         self._lp_dt = -1.0
         self._rest = RestDetector(p)
         self._nu_lp = [0.0, 0.0, 0.0]
@@ -389,6 +376,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             if self._lp_state is not None:
                 self._lp_q = quat_normalize(quat_multiply(self._lp_q, rot_u))
             cov = a @ self._p @ a.T + self._process_noise(dt)
+        settled = self._tilt_var(cov, q) < SETTLED_VAR_RAD2  # the tilt is known
         if accel_norm > 0.0:
             # accelerometer (5.21): z = a (specific force, m/s^2), h = -g Rot e3; C by
             # complex step. The measurement is not normalised: the vehicle's own
@@ -413,7 +401,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
                 # while the attitude is still uncertain (start, recovery) the low-pass
                 # would hold gravity in a wrong frame: use the raw sample, and start the
                 # filter afresh once the attitude is known to a few degrees
-                if self._tilt_var(cov, q) < SETTLED_VAR_RAD2:
+                if settled:
                     accel = self._lowpass_accel(accel, q, dt)
                 else:
                     self._lp_state = None
@@ -427,7 +415,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             s_mat[1, 1] += r
             s_mat[2, 2] += r
             k = ph @ inv3_symmetric(s_mat)  # (5.10)
-            if rest or (p.bias_from_accel_in_motion and self._tilt_var(cov, q) < SETTLED_VAR_RAD2):
+            if rest or (p.bias_from_accel_in_motion and settled):
                 cov = cov - k @ ph.T  # (5.11)
             else:
                 # in motion the bias is a "consider" state (Schmidt): the vehicle's own
@@ -451,11 +439,15 @@ class ExtendedKalmanFilter(AttitudeEstimator):
                 cov = cov - k[:, None] * ph[None, :]
                 q, b = self._inject(q, b, dx)
         mag_ok = False
+        self._mag_wait_s -= dt  # every sample: the magnetometer may be slower than the IMU
+        self._since_mag_s += dt
+        self._since_heading_s += dt
         if mag is not None:
-            self._mag_wait_s -= dt
             w_n = math.sqrt(gyro[0] * gyro[0] + gyro[1] * gyro[1] + gyro[2] * gyro[2])
-            settled = self._tilt_var(cov, q) < SETTLED_VAR_RAD2
-            mag_ok = self.mag.update(mag, down_in_body(q), w_n, dt, tilt_known=settled)
+            mag_ok = self.mag.update(
+                mag, down_in_body(q), w_n, self._since_mag_s, tilt_known=settled
+            )
+            self._since_mag_s = 0.0
         if mag_ok and self._mag_wait_s <= 0.0:
             self._mag_wait_s += 1.0 / p.mag_update_hz
             if self._mag_wait_s < 0.0:
@@ -482,7 +474,9 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             along = k[0] * down[0] + k[1] * down[1] + k[2] * down[2]
             # after a disturbance the step about the vertical, along * nu_h, is limited to
             # the correction rate: the gain is scaled down and P updated for that gain
-            max_step = p.mag_max_correction_rad_s / p.mag_update_hz
+            max_step = p.mag_max_correction_rad_s * max(1.0 / p.mag_update_hz,
+                                                        self._since_heading_s)  # fmt: skip
+            self._since_heading_s = 0.0
             if self.mag.episodes and abs(along * nu_h) > max_step:
                 along *= max_step / abs(along * nu_h)
             k[0], k[1], k[2] = along * down[0], along * down[1], along * down[2]
@@ -510,9 +504,10 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         """Variance of the tilt error per horizontal axis: the attitude covariance
         without its part about the vertical (heading, unobservable without a
         magnetometer, may grow without bound while tilt is well known)."""
-        d = np.array(down_in_body(q))
-        att = cov[:3, :3]
-        return 0.5 * (float(np.trace(att)) - float(d @ att @ d))
+        (a, b, c), (_, e, f), (_, _, i) = cov[:3, :3].tolist()
+        x, y, z = down_in_body(q)
+        quad = a * x * x + e * y * y + i * z * z + 2.0 * (b * x * y + c * x * z + f * y * z)
+        return 0.5 * (a + e + i - quad)
 
     def _adaptive_r(self, nu: np.ndarray, dt: float) -> float:
         """Adaptive R for the accelerometer in motion. The vehicle's own acceleration is
@@ -548,7 +543,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         accelerations without lagging the rotation; and since the frame does not take
         the filter's corrections, the low-pass is not inside the correction loop."""
         p = self.params
-        if dt != self._lp_dt:
+        if abs(dt - self._lp_dt) > 0.05 * dt:  # a real log's jitter: not a new design
             fc = math.sqrt(2.0) / (2.0 * math.pi * p.accel_lowpass_tau_s)
             fs = 1.0 / dt
             b, a = butter(2, min(fc, 0.45 * fs), fs=fs)
@@ -557,18 +552,31 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         (b0, b1, b2), (_, a1, a2) = self._lp_coef
         if self._lp_state is None:
             self._lp_q = q
-        r = quat_to_rotmat(self._lp_q)
-        a_i = (r @ np.array(accel)).tolist()
+        w, x, y, z = self._lp_q  # R(q_gyro) a, then R^T back: plain floats (cheaper here)
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        ax, ay, az = accel
+        a_i = (
+            r00 * ax + r01 * ay + r02 * az,
+            r10 * ax + r11 * ay + r12 * az,
+            r20 * ax + r21 * ay + r22 * az,
+        )
         st = self._lp_state
         if st is None:  # start at steady state
             st = self._lp_state = [[x * (1.0 - b0), x * (b2 - a2)] for x in a_i]
         out = []
-        for i, x in enumerate(a_i):
+        for i, v in enumerate(a_i):
             z1, z2 = st[i]
-            y = b0 * x + z1
-            st[i] = [b1 * x - a1 * y + z2, b2 * x - a2 * y]
-            out.append(y)
-        return (r.T @ np.array(out)).tolist()
+            o = b0 * v + z1
+            st[i] = [b1 * v - a1 * o + z2, b2 * v - a2 * o]
+            out.append(o)
+        n, e, d = out
+        return [
+            r00 * n + r10 * e + r20 * d,
+            r01 * n + r11 * e + r21 * d,
+            r02 * n + r12 * e + r22 * d,
+        ]
 
     def _process_noise(self, dt: float) -> np.ndarray:
         """Q of one step: gyro noise through the integration, attitude and bias walks."""

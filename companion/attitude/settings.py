@@ -36,11 +36,20 @@ from companion.attitude.static_kf import StaticKfParams
 # written here once (companion.attitude re-exports it).
 DEFAULT_ESTIMATOR = "cf1"
 
-# The EKF: one setting for flight and for an IMU moved by hand. Adaptive accelerometer R
-# (its innovations' low-frequency power decides, at run time, how much the accelerometer
-# is worth: a drag-dominated flight without GPS gets the gyro, a GPS-aided one or a hand
-# at rest gets the accelerometer); the initial bias variance is set at start-up.
-EKF = EkfParams()
+# The EKF: one setting for flight and for an IMU moved by hand, where there were two
+# (the flight defaults and the "handheld" preset chosen on BROAD trial 10). What decides
+# between them is measured at run time: the adaptive accelerometer R (the innovations'
+# low-frequency power: a drag-dominated flight without GPS gets the gyro, a GPS-aided
+# flight or a hand at rest the accelerometer). From the preset, the physics that holds
+# for both: the accelerometer low-passed in the gyro's frame (2 s, as VQF; the vehicle's
+# own zero-mean accelerations average out without lagging the rotation), the gyro bias
+# learnt in motion once the tilt is known (bounded by bias_limit_rad_s; the GPS-aided
+# reference keeps turns from being learnt as bias), and a looser attitude walk (1e-6).
+# Measured (bench/estimators.py, BROAD's metric, mean total over the six trials): flight
+# EKF 23.3 deg, preset 1.43, this 1.34 (VQF 1.29); simulated flights, tilt RMSE: seed
+# aggressive 1.46 -> 1.36 deg, modern survey 0.28 -> 0.28. The initial bias variance
+# is set at start-up (calibrated at rest or not).
+EKF = EkfParams(accel_lowpass_tau_s=2.0, bias_from_accel_in_motion=True, attitude_psd=1e-6)
 
 # Gyro bias variance after a rest calibration: (0.5 deg/s)^2 (the 2 s mean's own error
 # is 0.004 deg/s; the rest is temperature drift). With the uncalibrated (0.1 rad/s)^2

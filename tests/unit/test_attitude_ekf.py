@@ -1,5 +1,5 @@
 """EKF specifics: rest detection with the zero-rate update, heading-only magnetometer
-(which can never tilt the estimate), the handheld preset."""
+(which can never tilt the estimate), the companion's setting on shaking."""
 
 import math
 from dataclasses import replace
@@ -15,8 +15,8 @@ from attitude_streams import (
     yaw_error_deg,
 )
 
-from companion.attitude import make_estimator
-from companion.attitude.ekf import HANDHELD, RestDetector
+from companion.attitude import SETTINGS, make_estimator
+from companion.attitude.ekf import RestDetector
 from companion.attitude.rotations import quat_from_euler, quat_to_rotmat
 
 
@@ -62,7 +62,7 @@ def test_a_disturbed_magnetometer_never_tilts_the_estimate():
     assert abs(math.degrees(math.remainder(outs[1400].yaw_rad - yaw0, 2 * math.pi))) < 2.0
 
 
-def test_handheld_preset_rides_out_shaking_after_a_rest():
+def test_the_companion_setting_and_the_defaults_ride_out_shaking_after_a_rest():
     def wave(t):  # 5 s at rest, as BROAD's trials start, then turning and shaking
         return (1.5 * math.sin(2.0 * t), 1.0 * math.cos(1.7 * t), 0.8) if t > 5 else (0, 0, 0)
 
@@ -73,10 +73,12 @@ def test_handheld_preset_rides_out_shaking_after_a_rest():
     stream = make_stream(
         seed=33, duration_s=20, rate_hz=200, omega=wave, accel_ned=shake, gyro_bias=bias
     )
-    for params in (HANDHELD, {}):
+    # the companion's setting: its adaptive R trusts a shaken accelerometer less than the
+    # former fixed handheld R did (0.5 deg here), for the sake of flight (measured 0.93)
+    for params, bound in ((SETTINGS.changed("ekf"), 1.2), ({}, 0.5)):
         outs = run(make_estimator("ekf", **params), stream)
         tilt = [tilt_error_deg(o.quat_wxyz, q) for o, q in zip(outs, stream.quat, strict=True)]
-        assert math.sqrt(np.mean(np.square(tilt[1000:]))) < 0.5
+        assert math.sqrt(np.mean(np.square(tilt[1000:]))) < bound
     assert MAG_NED[2] > 0  # the stream's field points down (northern hemisphere)
 
 

@@ -12,6 +12,8 @@ from companion.attitude import make_estimator
 from companion.attitude.rotations import euler_from_quat, quat_to_rotmat
 from companion.estimation import FLIGHT_ESTIMATOR_PARAMS
 
+COMPANION_EKF = FLIGHT_ESTIMATOR_PARAMS["ekf"]  # the companion's one setting
+
 
 def test_a_magnet_near_the_sensor_moves_the_heading_less_than_5_deg():
     # A magnet passes the sensor (BROAD's trial 30 kind): for 12 s a field as strong as
@@ -34,7 +36,7 @@ def test_a_magnet_near_the_sensor_moves_the_heading_less_than_5_deg():
         np.arctan2(seen[:, 1], seen[:, 0]) - math.atan2(MAG_NED[1], MAG_NED[0])
     )
     assert np.abs(np.remainder(raw_heading + 180, 360) - 180).max() > 40  # a real disturbance
-    est = make_estimator("ekf")
+    est = make_estimator("ekf", **COMPANION_EKF)
     outs = [
         est.update(g, a, m, dt_s=clean.dt_s)
         for g, a, m in zip(clean.gyro, clean.accel, mag, strict=True)
@@ -62,7 +64,7 @@ def test_a_new_steady_field_becomes_the_reference_after_turning():
     strong = replace(
         clean, mag=np.where(np.arange(len(clean.mag))[:, None] > 1000, 1.2, 1.0) * clean.mag
     )
-    est = make_estimator("ekf")
+    est = make_estimator("ekf", **COMPANION_EKF)
     for g, a, m in zip(strong.gyro, strong.accel, strong.mag, strict=True):
         est.update(g, a, m, dt_s=clean.dt_s)
     assert est.mag.episodes == 1
