@@ -35,6 +35,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from companion.attitude.settings import DEFAULT_ESTIMATOR  # noqa: E402
 from sitl import api  # noqa: E402
 
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
@@ -217,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         runs: dict[str, list[dict]] = {name: [] for name, _ in variants}
         for _ in range(args.repeats):  # alternated: a change of load hits every variant
             for name, variant_args in variants:
-                runs[name].append(one_run(imu_hz=imu_hz, estimator="cf1",
+                runs[name].append(one_run(imu_hz=imu_hz, estimator=DEFAULT_ESTIMATOR,
                                           gps_profile=args.gps_profile, seed=args.seed,
                                           extra=variant_args))  # fmt: skip
         for name, _ in variants:

@@ -27,7 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from companion.attitude import ESTIMATORS, SETTINGS
+from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS, SETTINGS
 from companion.attitude.calibration import gyro_bias_from_rest
 from companion.attitude.rotations import initial_euler, quat_from_euler, quat_to_rotmat
 from companion.attitude.settings import CALIBRATED_BIAS_VAR
@@ -67,7 +67,7 @@ class Estimation:
 
     def __init__(
         self,
-        estimator: str = "cf1",
+        estimator: str = DEFAULT_ESTIMATOR,
         gps_profile: str = "seed",
         *,
         control_period_s: float = 0.02,

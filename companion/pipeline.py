@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from companion.attitude.settings import DEFAULT_ESTIMATOR
 from companion.autopilot import FlightAutopilot, NavState, Target
 from companion.control import FlightController
 from companion.control.setpoints import PositionSetpoint
@@ -59,7 +60,7 @@ XY_WEIGHTS = {
 
 @dataclass
 class PipelineConfig:
-    estimator: str = "cf1"
+    estimator: str = DEFAULT_ESTIMATOR
     gps_profile: str = "seed"
     control_period_s: float = 0.02  # Ts of the report
     estimator_params: dict | None = None

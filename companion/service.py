@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.attitude.settings import DEFAULT_ESTIMATOR
 from companion.autopilot import PARAMS, FlightAutopilot
 from companion.interfaces import CUSTOM_MODES, VehicleStatus
 from companion.pipeline import Pipeline, PipelineConfig
@@ -39,7 +40,7 @@ GCS_TICK_S = 0.02
 class ServiceConfig:
     sim_url: str = "udpout:127.0.0.1:4560"
     gcs_urls: list[str] = field(default_factory=lambda: ["udpout:127.0.0.1:14550"])
-    estimator: str = "cf1"
+    estimator: str = DEFAULT_ESTIMATOR
     gps_profile: str = "seed"
     params_file: Path | None = None
     vehicle_id: str = "1"

@@ -27,7 +27,14 @@ from core.mission.summary import summarize
 from sitl.faults import parse_faults
 from sitl.missions import FLEET_CLEARANCE_M, default_mission, fleet_spacing_m
 from sitl.procs import ChildError
-from sitl.stack import CORK_DECLINATION_DEG, ESTIMATORS, PROFILES, Stack, StackConfig
+from sitl.stack import (
+    CORK_DECLINATION_DEG,
+    DEFAULT_ESTIMATOR,
+    ESTIMATORS,
+    PROFILES,
+    Stack,
+    StackConfig,
+)
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_STARTUP, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 DEFAULT_OUT = Path("out") / "sitl"
@@ -63,8 +70,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--estimator",
         choices=ESTIMATORS,
-        default="cf1",
-        help="the companion's attitude estimator (default cf1: the best tilt in flight)",
+        default=DEFAULT_ESTIMATOR,
+        help=f"the companion's attitude estimator (default {DEFAULT_ESTIMATOR})",
     )
     p.add_argument(
         "--sensor-profile",

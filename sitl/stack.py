@@ -20,6 +20,7 @@ import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from companion.attitude.settings import DEFAULT_ESTIMATOR  # noqa: F401 (quad-sitl's default)
 from core.mission.files import read_mission, write_mission
 from gcs.relay import RelayConfig, UdpRelay
 from sitl.faults import FaultPlan
@@ -44,7 +45,7 @@ CORK_DECLINATION_DEG = -2.6  # the simulator's magnetic field at the default hom
 class StackConfig:
     out_dir: Path
     vehicles: int = 1
-    estimator: str = "cf1"
+    estimator: str = DEFAULT_ESTIMATOR
     sensor_profile: str = "modern"
     gps_profile: str = "modern"
     imu_hz: float = 250.0

@@ -32,9 +32,14 @@ from companion.attitude.ekf import EkfParams
 from companion.attitude.kinematic_kf import KinematicKfParams
 from companion.attitude.static_kf import StaticKfParams
 
-# The default estimator of the companion, of quad-logs replay and of the benchmarks:
-# written here once (companion.attitude re-exports it).
-DEFAULT_ESTIMATOR = "cf1"
+# The default estimator of the companion, of quad-logs replay, quad-sitl and the
+# benchmarks: written here once (companion.attitude re-exports it). The EKF, measured:
+# the best attitude on the SITL default survey (docs/SITL.md: roll/pitch/yaw RMSE
+# 0.26/0.24/0.47 deg against cf1's 0.62/0.52/1.36), the only one of the five that learns
+# the gyro bias in flight (cf1 turns any residual bias b into an offset tau * b, 20 s
+# times b here) and that holds the heading through a magnetic disturbance, and on BROAD
+# 1.34 deg total against cf1's 12 (bench/estimators.py).
+DEFAULT_ESTIMATOR = "ekf"
 
 # The EKF: one setting for flight and for an IMU moved by hand, where there were two
 # (the flight defaults and the "handheld" preset chosen on BROAD trial 10). What decides
