@@ -593,18 +593,21 @@ class GpsKalmanFilter:
     def _receiver_variances(
         self, eph_m, epv_m, speed_acc_mps=None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """R from what the receiver reports, as EKF2 does: per horizontal axis
-        (eph / sqrt(2))^2 (eph is sqrt(var_n + var_e), as the profile defines it),
-        vertical epv^2, velocity speed_acc^2 per axis, each at least its floor
+        """R from what the receiver reports, as EKF2 does: eph^2 per horizontal axis,
+        epv^2 vertical, speed_acc^2 per velocity axis, each at least its floor
         (gps_pos_floor_m, gps_vel_floor_mps: a receiver's own figure is optimistic
-        near zero). A figure not reported: the receiver profile's (23.1, 23.2)."""
+        near zero). eph is sqrt(var_n + var_e) (as the profile defines it), so eph^2 per
+        axis is twice the white variance: room for the error's correlation over
+        seconds, which a filter that takes it as white would follow (measured on
+        bench/gps_kf.py, modern: ratio 0.38 with eph^2 / 2, 0.36 as before with this).
+        A figure not reported: the receiver profile's (23.1, 23.2)."""
         p = self.params
         receiver = p.receiver
         pos_var = np.array(receiver.pos_var_ned_m2, dtype=float)
         vel_var = np.array(receiver.vel_var_ned_m2s2, dtype=float)
         floor_p2, floor_v2 = p.gps_pos_floor_m**2, p.gps_vel_floor_mps**2
         if eph_m is not None and eph_m > 0:
-            pos_var[:2] = max(0.5 * eph_m * eph_m, floor_p2)
+            pos_var[:2] = max(eph_m * eph_m, floor_p2)
         if epv_m is not None and epv_m > 0:
             pos_var[2] = max(epv_m * epv_m, floor_p2)
         if speed_acc_mps is not None and speed_acc_mps > 0:

@@ -75,7 +75,7 @@ def test_a_delayed_fix_is_fused_at_the_time_it_was_measured():
 def test_the_noise_comes_from_the_receivers_reported_accuracy_with_floors():
     kf = GpsKalmanFilter(params=GpsKfParams(receiver=MODERN_RECEIVER))
     pos, vel = kf._receiver_variances(4.0, 6.0, 0.5)
-    assert np.allclose(pos, (8.0, 8.0, 36.0)) and np.allclose(vel[:2], 0.25)
+    assert np.allclose(pos, (16.0, 16.0, 36.0)) and np.allclose(vel[:2], 0.25)
     pos, vel = kf._receiver_variances(0.01, 0.01, 0.001)  # optimistic figures: the floors
     assert np.allclose(pos, 0.3**2) and np.allclose(vel[:2], 0.1**2)
     pos, vel = kf._receiver_variances(None, None, None)  # nothing reported: the profile
