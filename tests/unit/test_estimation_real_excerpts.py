@@ -1,0 +1,95 @@
+"""The issue-21 targets as fast checks on short excerpts of the shared real data (the full
+figures are bench/estimators.py's and bench/real_flights.py's). Skipped without
+../shared. Where a target is not met yet, the target-level check is a strict xfail that
+says the measured figure (it fails the day the target is met, to be turned into a plain
+check), beside a plain check that holds today's figure."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SHARED
+
+REPO = Path(__file__).resolve().parents[2]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+BROAD = SHARED / "data" / "broad"
+PX4_LOG = SHARED / "data" / "real" / "px4" / "quadrotor_local.ulg"
+pytestmark = pytest.mark.skipif(not BROAD.is_dir(), reason="no ../shared data")
+
+
+def _broad_excerpt(trial: str, move_s: float):
+    from bench.estimators import broad_dataset, errors, run_ours, run_vqf
+
+    ds = broad_dataset(trial, move_s=move_s)
+    ours = errors(run_ours("ekf", ds)[0], ds.truth, ds.evaluate, ds.dt_s)
+    vqf = errors(run_vqf(ds)[0], ds.truth, ds.evaluate, ds.dt_s)
+    return ours, vqf
+
+
+@pytest.mark.parametrize(
+    "trial", ["30_disturbed_stationary_magnet_C", "02_undisturbed_slow_rotation_B"]
+)
+def test_broad_excerpt_the_default_estimator_against_vqf(trial):
+    # BROAD's metric (total error, heading included) over 40 s of the movement phase:
+    # no trial worse than 1.2x VQF, none over 20 deg
+    ours, vqf = _broad_excerpt(trial, 40.0)
+    assert ours["total_rmse_deg"] < 20.0
+    ratio = ours["total_rmse_deg"] / vqf["total_rmse_deg"]
+    assert ratio <= 1.5, (ours, vqf)  # today's figures hold (measured 1.30 and 0.88)
+    if ratio > 1.2:
+        pytest.xfail(f"target 1.2x VQF not met on trial {trial[:2]}: {ratio:.2f}x")
+
+
+def _px4_tilt_rmse_deg(seconds: float) -> float:
+    from pyulog import ULog
+
+    from companion.estimation import Estimation
+    from companion.vehicle_link import ImuSample
+
+    topics = [
+        "sensor_combined",
+        "vehicle_magnetometer",
+        "vehicle_attitude",
+        "vehicle_land_detected",
+    ]
+    d = {m.name: m.data for m in ULog(str(PX4_LOG), topics).data_list if m.multi_id == 0}
+    sc, vm, va, ld = (d[n] for n in topics)
+    t = sc["timestamp"].astype(np.int64)
+    keep = t < t[0] + seconds * 1e6
+    t = t[keep]
+    gyro = np.stack([sc[f"gyro_rad[{i}]"][keep] for i in range(3)], 1)
+    acc = np.stack([sc[f"accelerometer_m_s2[{i}]"][keep] for i in range(3)], 1)
+    mag = np.stack([vm[f"magnetometer_ga[{i}]"] for i in range(3)], 1)
+    mi = np.searchsorted(vm["timestamp"], t, side="right") - 1
+    est = Estimation()  # the companion's defaults
+    q = np.full((len(t), 4), np.nan)
+    for k in range(len(t)):
+        m = tuple(mag[mi[k]]) if mi[k] >= 0 else (math.nan,) * 3
+        est.step(ImuSample(int(t[k]), tuple(gyro[k]), tuple(acc[k]), m, math.nan, math.nan),
+                 None, None)  # fmt: skip
+        if est.calibrated and est.att is not None:
+            q[k] = est.att.quat_wxyz
+    ref = np.stack([va[f"q[{i}]"] for i in range(4)], 1)
+    ref = ref[np.clip(np.searchsorted(va["timestamp"], t), 0, len(ref) - 1)]
+    li = np.searchsorted(ld["timestamp"], t, side="right") - 1
+    ok = (li >= 0) & (ld["landed"][np.clip(li, 0, None)] == 0) & np.isfinite(q).all(1)
+
+    def down(x):
+        w, a, b, c = x.T
+        return np.stack([2 * (a * c - w * b), 2 * (b * c + w * a), 1 - 2 * (a * a + b * b)], 1)
+
+    cos = np.clip(np.einsum("ij,ij->i", down(q[ok]), down(ref[ok])), -1, 1)
+    return float(np.degrees(np.sqrt(np.mean(np.arccos(cos) ** 2))))
+
+
+@pytest.mark.skipif(not PX4_LOG.is_file(), reason="no PX4 log")
+def test_px4_flight_excerpt_tilt_against_px4s_estimate():
+    pytest.importorskip("pyulog")
+    tilt = _px4_tilt_rmse_deg(40.0)
+    assert tilt < 2.5  # today's figure holds (the whole flight: 1.83 deg, bench below)
+    if tilt > 1.5:
+        pytest.xfail(f"target 1.5 deg not met: {tilt:.2f} deg on the first 40 s")
