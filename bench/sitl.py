@@ -142,7 +142,7 @@ def profile_run(args: argparse.Namespace, imu_hz: float) -> dict:
     """One more speed flight under cProfile: the top functions of each process."""
     with tempfile.TemporaryDirectory(prefix="bench_sitl_prof_") as tmp:
         prof_dir = Path(tmp) / "prof"
-        row = one_run(imu_hz=imu_hz, estimator="cf1", gps_profile=args.gps_profile,
+        row = one_run(imu_hz=imu_hz, estimator=DEFAULT_ESTIMATOR, gps_profile=args.gps_profile,
                       seed=args.seed, extra=tuple(args.sitl_arg), profile_dir=prof_dir)  # fmt: skip
         steps = max((row.get("sim_time_s") or 0.0) * imu_hz, 1.0)
         found = {}

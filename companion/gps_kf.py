@@ -599,7 +599,7 @@ class GpsKalmanFilter:
         near zero). eph is sqrt(var_n + var_e) (as the profile defines it), so eph^2 per
         axis is twice the white variance: room for the error's correlation over
         seconds, which a filter that takes it as white would follow (measured on
-        bench/gps_kf.py, modern: ratio 0.38 with eph^2 / 2, 0.36 as before with this).
+        bench/gps_kf.py, modern: ratio 0.38 with eph^2 / 2, 0.34 with this; 0.36 before).
         A figure not reported: the receiver profile's (23.1, 23.2)."""
         p = self.params
         receiver = p.receiver

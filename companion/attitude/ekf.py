@@ -51,7 +51,6 @@ from companion.attitude.rotations import (
     quat_from_euler,
     quat_multiply,
     quat_normalize,
-    quat_to_rotmat,
     tilt_from_accel,
     wrap_pi,
 )
@@ -386,7 +385,14 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             g0 = p.g_mps2
             # H = [h3, 0]: the accelerometer does not depend on the bias states
             kin = self._kinematic
-            if kin is not None and p.accel_lowpass_tau_s == 0.0:
+            # With the vehicle's acceleration known (GPS) the measurement model is exact and
+            # the low-pass, whose work was to average unknown accelerations out, is not
+            # used: its delay would only blur the known ones, and the model makes a
+            # heading error observable (measured on a real qdr path with the RTK track as
+            # GPS: tilt 14.5 deg through the low-pass, 11.5 modelled; scratch, see
+            # docs/COMPANION.md)
+            modelled = kin is not None
+            if modelled:
                 kin = (kin[0] / g0, kin[1] / g0, kin[2] / g0)
                 h3 = complex_step_jacobian(lambda e: specific_force_direction(e, q, kin), ZERO3)
                 h3 *= g0
@@ -394,10 +400,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             else:
                 h3 = complex_step_jacobian(lambda e: gravity_direction(e, q), ZERO3) * g0
                 pred = gravity_direction((0.0, 0.0, 0.0), q)
-                if kin is not None:  # the low-pass takes the vehicle's acceleration out first
-                    r_t = quat_to_rotmat(q).T @ np.array(kin)
-                    accel = (accel[0] - r_t[0], accel[1] - r_t[1], accel[2] - r_t[2])
-            if p.accel_lowpass_tau_s > 0.0:
+            if p.accel_lowpass_tau_s > 0.0 and not modelled:
                 # while the attitude is still uncertain (start, recovery) the low-pass
                 # would hold gravity in a wrong frame: use the raw sample, and start the
                 # filter afresh once the attitude is known to a few degrees

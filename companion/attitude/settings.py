@@ -38,7 +38,8 @@ from companion.attitude.static_kf import StaticKfParams
 # 0.26/0.24/0.47 deg against cf1's 0.62/0.52/1.36), the only one of the five that learns
 # the gyro bias in flight (cf1 turns any residual bias b into an offset tau * b, 20 s
 # times b here) and that holds the heading through a magnetic disturbance, and on BROAD
-# 1.34 deg total against cf1's 12 (bench/estimators.py).
+# 1.31 deg total against cf1's 39 (bench/estimators.py, both with these settings). With
+# it and the GPS-aided tilt, quad-sitl run's default survey: 0.17/0.29/0.23 deg.
 DEFAULT_ESTIMATOR = "ekf"
 
 # The EKF: one setting for flight and for an IMU moved by hand, where there were two
@@ -51,9 +52,9 @@ DEFAULT_ESTIMATOR = "ekf"
 # learnt in motion once the tilt is known (bounded by bias_limit_rad_s; the GPS-aided
 # reference keeps turns from being learnt as bias), and a looser attitude walk (1e-6).
 # Measured (bench/estimators.py, BROAD's metric, mean total over the six trials): flight
-# EKF 23.3 deg, preset 1.43, this 1.34 (VQF 1.29); simulated flights, tilt RMSE: seed
-# aggressive 1.46 -> 1.36 deg, modern survey 0.28 -> 0.28. The initial bias variance
-# is set at start-up (calibrated at rest or not).
+# EKF 23.3 deg, preset 1.43, this 1.31 (VQF 1.29; per trial 0.82-1.21x VQF); simulated
+# flights, tilt RMSE: seed aggressive 1.46 -> 1.36 deg, modern survey 0.28 -> 0.28. The
+# initial bias variance is set at start-up (calibrated at rest or not).
 EKF = EkfParams(accel_lowpass_tau_s=2.0, bias_from_accel_in_motion=True, attitude_psd=1e-6)
 
 # Gyro bias variance after a rest calibration: (0.5 deg/s)^2 (the 2 s mean's own error
