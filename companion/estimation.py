@@ -130,8 +130,8 @@ class Estimation:
     def _finish_calibration(self) -> None:
         """The end of the calibration window: bias if it was rest, the initial attitude
         from its mean, a fresh estimator started there."""
-        gyro = np.array([w[0] for w in self._window])
-        accel = np.array([w[1] for w in self._window])
+        gyro = np.array([w[0] for w in self._window], dtype=float)  # float64 whatever came in
+        accel = np.array([w[1] for w in self._window], dtype=float)
         mags = [w[2] for w in self._window if w[2] is not None]
         startup: dict[str, object] = {}
         try:
@@ -146,7 +146,7 @@ class Estimation:
         except ValueError as exc:
             self.say(f"gyro not calibrated, no rest at start-up ({exc}): bias to be learnt")
         a_mean = tuple(accel.mean(axis=0).tolist())
-        m_mean = tuple(np.mean(mags, axis=0).tolist()) if mags else None
+        m_mean = tuple(np.mean(np.array(mags, dtype=float), axis=0).tolist()) if mags else None
         roll, pitch, yaw = initial_euler(
             None, a_mean, float(np.linalg.norm(a_mean)), m_mean, self._declination_rad
         )
@@ -205,6 +205,14 @@ class Estimation:
         if self.time_us is not None and imu.time_us <= self.time_us:
             self._reject("out-of-order imu")
             return False
+        g, a, m = imu.gyro_rad_s, imu.accel_mps2, imu.mag_gauss
+        if type(g[0]) is not float or type(a[0]) is not float or type(m[0]) is not float:
+            # numpy float32 from a log would keep its precision through the arithmetic
+            # below (NEP 50): the same log read two ways must give the same estimate
+            imu = ImuSample(imu.time_us, (float(g[0]), float(g[1]), float(g[2])),
+                            (float(a[0]), float(a[1]), float(a[2])),
+                            (float(m[0]), float(m[1]), float(m[2])),
+                            imu.baro_alt_m, imu.baro_pressure_hpa)  # fmt: skip
         values = (*imu.gyro_rad_s, *imu.accel_mps2)
         if not all(math.isfinite(v) for v in values):
             self._reject("non-finite imu")
@@ -222,10 +230,11 @@ class Estimation:
         # A magnetometer slower than the IMU repeats its last sample: only a new one is a
         # measurement (a real PX4 log has it at 2 Hz; held over 0.5 s of a turn at
         # 100 deg/s, a stale field is 50 deg of heading error)
-        if imu.mag_gauss == self._last_mag_raw:
-            mag = None
-        else:
-            self._last_mag_raw = imu.mag_gauss
+        if mag is not None:
+            if imu.mag_gauss == self._last_mag_raw:
+                mag = None
+            else:
+                self._last_mag_raw = imu.mag_gauss
         # -- calibration (19.2): the gyro bias from the first seconds, if they are rest
         if not self.calibrated:
             self._window.append((imu.gyro_rad_s, imu.accel_mps2, mag))
