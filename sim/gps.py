@@ -3,6 +3,12 @@
 Position error = white noise + a first-order Gauss-Markov (time-correlated) part per
 axis, as set by the profile (sim/sensors.py). Velocity error is white. The fix is
 converted with the simulator's own geodesy.
+
+The real profile (docs/SITL.md, "The real profile"): (G2) a conditions factor c with
+log c a first-order Gauss-Markov process (one step per fix) scales every error, and the
+accuracies the receiver reports (eph, epv, speed accuracy) are c times the nominal ones:
+they change with the sky as a receiver's do. The delay (G1) is the vehicle's: the fix is
+given the state of some time ago (sim/vehicle.py).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ class GpsFix:
     eph_m: float
     epv_m: float
     satellites: int
+    speed_acc_mps: float = 0.0  # reported horizontal speed accuracy, 1 sigma
 
 
 class GpsReceiver:
@@ -48,6 +55,20 @@ class GpsReceiver:
             math.hypot(g.pos_white_m[1], g.pos_corr_m[1]),
         )
         self.epv_m = math.hypot(g.pos_white_m[2], g.pos_corr_m[2])
+        self.speed_acc_mps = math.hypot(g.vel_noise_mps[0], g.vel_noise_mps[1])
+        self.conditions = 1.0  # c of (G2); stays 1 for the seed and modern receivers
+        self._log_c = 0.0
+        if g.conditions_sigma > 0.0 and noise_on:
+            self._c_a = math.exp(-dt / g.conditions_tau_s)
+            self._c_b = g.conditions_sigma * math.sqrt(1.0 - self._c_a * self._c_a)
+            self._log_c = g.conditions_sigma * self._noise.take(1)[0]  # stationary start
+            self.conditions = math.exp(self._log_c)
+
+    def _advance_conditions(self) -> None:
+        g = self.profile
+        if g.conditions_sigma > 0.0 and self._noise_on:
+            self._log_c = self._c_a * self._log_c + self._c_b * self._noise.take(1)[0]
+            self.conditions = math.exp(self._log_c)
 
     def error_ned_m(self) -> list[float]:
         """Advance the error process by one fix period and return the position error."""
@@ -57,6 +78,8 @@ class GpsReceiver:
         for k in range(3):
             self._corr[k] = self._a * self._corr[k] + g.pos_corr_m[k] * self._b * n[3 + k]
             out.append(self._corr[k] + g.pos_white_m[k] * n[k])
+        if self.conditions != 1.0:
+            out = [self.conditions * e for e in out]
         return out
 
     def measure(
@@ -71,10 +94,12 @@ class GpsReceiver:
         g = self.profile
         pos, vel = list(pos_ned_m), list(vel_ned_mps)
         if self._noise_on:
+            self._advance_conditions()
             err = self.error_ned_m()
             nv = self._noise.take(3)
+            c = self.conditions
             pos = [p + e for p, e in zip(pos, err, strict=True)]
-            vel = [v + s * n for v, s, n in zip(vel, g.vel_noise_mps, nv, strict=True)]
+            vel = [v + c * s * n for v, s, n in zip(vel, g.vel_noise_mps, nv, strict=True)]
         if offset_ned_m is not None:
             pos = [p + o for p, o in zip(pos, offset_ned_m, strict=True)]
         lat, lon, alt = self._origin.ned_to_geodetic(*pos)
@@ -89,7 +114,8 @@ class GpsReceiver:
             vel_ned_mps=tuple(vel),
             speed_mps=math.hypot(vel[0], vel[1]),
             course_deg=course,
-            eph_m=self.eph_m,
-            epv_m=self.epv_m,
-            satellites=3 if lost else g.satellites,
+            eph_m=self.conditions * self.eph_m,
+            epv_m=self.conditions * self.epv_m,
+            satellites=3 if lost else max(5, min(24, round(g.satellites / self.conditions))),
+            speed_acc_mps=self.conditions * self.speed_acc_mps,
         )

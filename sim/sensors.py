@@ -3,7 +3,10 @@
 "seed" reproduces the report's hardware and the figures it measured (ADXL345, ITG-3200,
 HMC5883L, HC-SR04, PMB-648; 19.2, 19.4, 19.5, 23.1, 23.2). "modern" is a documented
 present-day set (an ICM-42688-class IMU, a BMM150-class magnetometer, a BMP388-class
-barometer and a u-blox M8/M9-class GNSS receiver).
+barometer and a u-blox M8/M9-class GNSS receiver). "real" is that set as a real vehicle
+carries it (docs/SITL.md, "The real profile"): rotor-driven vibration fitted to a real PX4
+hover, turn-on biases, range limits, motor interference on the compass, a late GPS whose
+accuracy changes, and a vehicle drawn from the seed (sim/realism.py).
 """
 
 from __future__ import annotations
@@ -37,6 +40,37 @@ class ImuProfile:
     sonar_max_m: float = 4.0
     sonar_max_tilt_deg: float = 15.0  # half the HC-SR04's 30 degree measuring cone
     sonar_height_landed_m: float = 0.10  # the sonar sits this far above the ground when landed
+    real: RealImu | None = None  # the real profile's effects (None: seed, modern)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RealImu:
+    """What the real profile adds; amplitudes at the hover rotor speed. Model and fit:
+    docs/SITL.md, "The real profile"; the fitted figures come from
+    `python bench/sim_realism.py --fit` on the hover of quadrotor_local.ulg."""
+
+    # (V1) rotor lines: per harmonic h = 1, 2 and body axis x, y, z, the amplitude of one
+    # rotor's line before the sensor averages, scaled by (w_i / w_hover)^2
+    accel_line_mps2: tuple[tuple[float, float, float], ...]
+    gyro_line_rad_s: tuple[tuple[float, float, float], ...]
+    # (V2) broadband vibration: white, standard deviation per sample at hover, ~ mean w^2
+    accel_broadband_mps2: tuple[float, float, float]
+    gyro_broadband_rad_s: tuple[float, float, float]
+    # drawn per vehicle from the seed (sim/realism.py), uniform in these ranges
+    gyro_turn_on_bias_deg_s: tuple[float, float]  # |bias| per axis, random sign
+    accel_bias_max_mps2: float  # per axis, +-
+    misalignment_max_deg: float  # IMU mounting: a rotation about a random axis
+    hard_iron_max_gauss: float  # per axis, +-
+    mag_motor_gauss: tuple[float, float]  # |interference| at hover, random direction, ~ w^3
+    # (C1) range limits: readings saturate here (ICM-42688-P at +-16 g, +-2000 deg/s)
+    accel_range_mps2: float
+    gyro_range_rad_s: float
+    # (S1) start-up: the motors idle on the ground until the flight stack first arms,
+    # and the airframe rocks on its legs (a damped oscillator driven by white noise)
+    idle_pulse_ms: float
+    rock_rate_rad_s: float  # standard deviation of the rocking rate per tilt axis at hover
+    rock_hz: float
+    rock_damping: float
 
 
 SEED_IMU = ImuProfile(
@@ -85,6 +119,12 @@ class GpsProfile:
     pos_corr_tau_s: float
     vel_noise_mps: tuple[float, float, float]
     satellites: int
+    # the real profile (zero/None: seed, modern): fixes report the state of delay_s ago,
+    # delay_s drawn per vehicle uniform in delay_range_s, and the sky's conditions change:
+    # a factor c (log c a Gauss-Markov process) scales the errors and the accuracies reported
+    delay_range_s: tuple[float, float] | None = None
+    conditions_sigma: float = 0.0  # standard deviation of log c
+    conditions_tau_s: float = 60.0
 
 
 SEED_GPS = GpsProfile(
@@ -112,8 +152,60 @@ MODERN_GPS = GpsProfile(
     satellites=16,
 )
 
-IMU_PROFILES = {p.name: p for p in (SEED_IMU, MODERN_IMU)}
-GPS_PROFILES = {p.name: p for p in (SEED_GPS, MODERN_GPS)}
+REAL_IMU = ImuProfile(
+    name="real",
+    # white noise: the standard deviations of quadrotor_local.ulg's quiet start (0.6-4.8 s:
+    # armed, outputs at their minimum, no throttle; the log has no disarmed rest),
+    # sensor_combined at 222 Hz (bench/sim_realism.py --fit), rounded
+    accel_noise_mps2=(0.016, 0.018, 0.018),
+    accel_bias_mps2=(0.0, 0.0, 0.0),  # drawn per vehicle (RealImu)
+    accel_vibration_mps2=0.0,  # replaced by RealImu's lines and broadband
+    gyro_noise_rad_s=(math.radians(0.16), math.radians(0.20), math.radians(0.19)),
+    gyro_bias_rad_s=(0.0, 0.0, 0.0),  # drawn per vehicle (RealImu)
+    # bias random walk: 0.1 deg/s of wander over 100 s, more than a filter can ignore
+    gyro_bias_walk_rad_s_sqrt_s=math.radians(0.01),
+    mag_noise_gauss=0.002,
+    mag_hard_iron_gauss=(0.0, 0.0, 0.0),  # drawn per vehicle (RealImu)
+    baro_noise_m=0.1,
+    sonar_noise_m=0.005,
+    real=RealImu(
+        # fitted by bench/sim_realism.py --fit to the log's hover (docs/SITL.md)
+        accel_line_mps2=((0.35, 0.34, 0.36), (0.93, 0.36, 1.53)),
+        gyro_line_rad_s=((0.0033, 0.0058, 0.0021), (0.0053, 0.0058, 0.0026)),
+        accel_broadband_mps2=(0.142, 0.167, 0.190),
+        gyro_broadband_rad_s=(0.0017, 0.0030, 0.0),
+        gyro_turn_on_bias_deg_s=(1.0, 5.0),
+        accel_bias_max_mps2=0.15,
+        misalignment_max_deg=1.0,
+        hard_iron_max_gauss=0.15,
+        mag_motor_gauss=(0.02, 0.10),
+        accel_range_mps2=16.0 * 9.80665,
+        gyro_range_rad_s=math.radians(2000.0),
+        idle_pulse_ms=0.9,
+        rock_rate_rad_s=math.radians(0.2),
+        rock_hz=3.0,
+        rock_damping=0.2,
+    ),
+)
+
+REAL_GPS = GpsProfile(
+    name="real",
+    rate_hz=10.0,
+    # the modern receiver's errors, scaled by the conditions factor c (mean about 1.1)
+    pos_white_m=(0.8, 0.8, 1.5),
+    pos_corr_m=(0.7, 0.7, 1.5),
+    pos_corr_tau_s=20.0,
+    # velocity: 0.1 m/s per horizontal axis (u-blox M8/M9 datasheets: 0.05 m/s in open
+    # sky; a vehicle with vibration and multipath does worse), 0.15 m/s down
+    vel_noise_mps=(0.10, 0.10, 0.15),
+    satellites=14,
+    delay_range_s=(0.10, 0.20),
+    conditions_sigma=0.3,
+    conditions_tau_s=60.0,
+)
+
+IMU_PROFILES = {p.name: p for p in (SEED_IMU, MODERN_IMU, REAL_IMU)}
+GPS_PROFILES = {p.name: p for p in (SEED_GPS, MODERN_GPS, REAL_GPS)}
 
 
 class NoiseBank:

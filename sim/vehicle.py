@@ -8,6 +8,7 @@ MAVLink process (`sim/link.py`) and the benchmarks both drive this class.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -19,11 +20,13 @@ from sim.environment import MagneticField, Wind, WindConfig, isa_pressure_hpa, i
 from sim.geodesy import NedOrigin
 from sim.gps import GpsFix, GpsReceiver
 from sim.params import G_MPS2, VehicleParams
+from sim.realism import Rocking, Vibration, clip, draw_vehicle, rotate
 from sim.sensors import GPS_PROFILES, IMU_PROFILES, GpsProfile, ImuProfile, NoiseBank
 
 HOME_UCC = (51.8935, -8.4920, 20.0)  # University College Cork campus
 HARD_LANDING_MPS = 1.5  # vertical speed at touch-down above which a landing is "hard"
 SONAR_HZ = 20.0
+ROTOR_PHASE0_RAD = (0.0, 1.3, 2.6, 3.9)
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,7 @@ class VehicleConfig:
     faults: Faults = field(default_factory=Faults)
     params: VehicleParams = field(default_factory=VehicleParams)
     noise: bool = True  # False: ideal sensors (no noise, bias or vibration)
+    startup_idle: bool = True  # real profile: the motors idle on the ground until first armed
 
     def __post_init__(self) -> None:
         if self.sensor_profile not in IMU_PROFILES:
@@ -127,13 +131,25 @@ class Vehicle:
         self.substeps = max(1, math.ceil(config.physics_hz / config.imu_hz - 1e-9))
         self.dt_imu_s = 1.0 / config.imu_hz
         self.dt_phys_s = self.dt_imu_s / self.substeps
-        seeds = np.random.SeedSequence(config.seed).spawn(7)
+        # The first seven streams are those of the seed and modern profiles (spawning more
+        # children does not change them); the real profile's own effects draw from the rest.
+        seeds = np.random.SeedSequence(config.seed).spawn(11)
         gens = [np.random.default_rng(s) for s in seeds]
         self._n_accel, self._n_gyro, self._n_mag, self._n_baro = (NoiseBank(g) for g in gens[:4])
         self._n_sonar = NoiseBank(gens[4])
         self._gps_rng = gens[5]
         self._wind = Wind(config.wind or WindConfig(), gens[6], self.dt_imu_s)
         self._mag_ned = config.mag_field.ned_gauss
+        self._w_hover = self.params.hover_pulse_ms * self.params.motor_gain_rad_s_per_ms
+        real = self.imu.real if config.noise else None
+        self.draw = draw_vehicle(real, gens[7]) if real is not None else None
+        self._real_gens = gens[8:10]
+        g = self.gps_profile
+        self.gps_delay_s = 0.0
+        if g.delay_range_s is not None and config.noise:
+            self.gps_delay_s = float(gens[10].uniform(*g.delay_range_s))
+        # (G1) the fix holds the state of gps_delay_s ago, to the IMU step
+        self._gps_delay_steps = round(self.gps_delay_s / self.dt_imu_s)
         self.reset()
 
     # -- state -------------------------------------------------------------------
@@ -150,9 +166,17 @@ class Vehicle:
         self.events: list[tuple[float, str]] = []
         self._wind_now = (0.0, 0.0, 0.0)
         self._accel_ned = (0.0, 0.0, 0.0)
-        self._rotor_phase = [0.0, 1.3, 2.6, 3.9]
+        self._rotor_phase = list(ROTOR_PHASE0_RAD)
         self._rotor_sweep = [0.0, 0.0, 0.0, 0.0]
         self._gyro_bias = list(self.imu.gyro_bias_rad_s) if self.config.noise else [0.0] * 3
+        self.clip_counts = {"accel": 0, "gyro": 0}  # samples with an axis at its range
+        self._armed_once = False
+        self._vibration = self._rocking = None
+        if self.draw is not None:
+            self._gyro_bias = list(self.draw.gyro_bias_rad_s)
+            self._vibration = Vibration(self.imu.real, NoiseBank(self._real_gens[0]), self._w_hover)
+            self._rocking = Rocking(self.imu.real, self._real_gens[1], self.dt_imu_s)
+        self._gps_history: deque = deque(maxlen=self._gps_delay_steps + 1)
         self.gps_receiver = GpsReceiver(
             self.gps_profile, NoiseBank(self._gps_rng), self.origin, noise_on=self.config.noise
         )
@@ -172,6 +196,15 @@ class Vehicle:
     def step(self, pulse_ms: Sequence[float] | None) -> SensorSample:
         """Hold `pulse_ms` (four widths, ms; None = motors stopped) for one IMU period."""
         p = self.params
+        if pulse_ms is not None:
+            self._armed_once = True
+        elif (
+            self._rocking is not None
+            and self.config.startup_idle
+            and not self._armed_once
+            and self.on_ground
+        ):
+            pulse_ms = (self.imu.real.idle_pulse_ms,) * 4  # (S1) idling before the first arming
         if pulse_ms is None:
             cmd = (0.0, 0.0, 0.0, 0.0)
         else:
@@ -187,6 +220,10 @@ class Vehicle:
             wind = (wind[0] + gx[0], wind[1] + gx[1], wind[2] + gx[2])
         self._wind_now = wind
         forces = Forces(rotor_cmd_rad_s=cmd, wind_ned_mps=wind)
+        if self._rocking is not None:
+            rotors = self.state[I_ROTOR : I_ROTOR + 4]
+            drive = sum((w / self._w_hover) ** 2 for w in rotors) / 4.0 if self.on_ground else 0.0
+            self._rocking.step(drive)
         for _ in range(self.substeps):
             self.state = dynamics.rk4_step(self.state, forces, p, self.dt_phys_s)
             self._ground_contact()
@@ -227,8 +264,25 @@ class Vehicle:
             s[I_QUAT : I_QUAT + 4] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
             s[I_VEL : I_VEL + 3] = [0.0, 0.0, 0.0]
             s[I_RATE : I_RATE + 3] = [0.0, 0.0, 0.0]
+            if self._rocking is not None:
+                self._rock(yaw)
         else:
             s[I_VEL + 2] = min(vd, 0.0)
+
+    def _rock(self, yaw: float) -> None:
+        """(S1) on its legs the airframe rocks: heading yaw, then the rocking roll and pitch."""
+        (roll, pitch), (p, q) = self._rocking.angle_rad, self._rocking.rate_rad_s
+        cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+        cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+        cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+        s = self.state
+        s[I_QUAT : I_QUAT + 4] = [
+            cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr,
+        ]
+        s[I_RATE : I_RATE + 2] = [p, q]
 
     # -- truth -------------------------------------------------------------------
     @property
@@ -275,7 +329,10 @@ class Vehicle:
         f_body = dynamics.ned_to_body(q, (a[0], a[1], a[2] - G_MPS2))
         gyro = list(s[I_RATE : I_RATE + 3])
         mag = list(dynamics.ned_to_body(q, self._mag_ned))
-        if noisy:
+        if noisy and self.draw is not None:
+            accel, gyro, mag = self._real_imu(f_body, gyro, mag)
+            baro_noise = imu.baro_noise_m * self._n_baro.take(1)[0]
+        elif noisy:
             na, ng, nm = self._n_accel.take(3), self._n_gyro.take(6), self._n_mag.take(3)
             w_hover = self.params.hover_pulse_ms * self.params.motor_gain_rad_s_per_ms
             vib = 0.0
@@ -318,6 +375,34 @@ class Vehicle:
         self._frozen = sample
         return sample
 
+    def _real_imu(self, f_body, rate, mag_body):
+        """The real profile's IMU and compass (docs/SITL.md, "The real profile")."""
+        imu, real, d = self.imu, self.imu.real, self.draw
+        na, ng, nm = self._n_accel.take(3), self._n_gyro.take(6), self._n_mag.take(3)
+        rotors = self.state[I_ROTOR : I_ROTOR + 4]
+        angles = [
+            (a - a0) % (2 * math.pi)
+            for a, a0 in zip(self._rotor_phase, ROTOR_PHASE0_RAD, strict=True)
+        ]
+        vib_a, vib_g = self._vibration.sample(rotors, angles, self._rotor_sweep)
+        f_s, w_s = rotate(d.misalignment, f_body), rotate(d.misalignment, rate)  # (R1)
+        walk = imu.gyro_bias_walk_rad_s_sqrt_s * math.sqrt(self.dt_imu_s)
+        for k in range(3):
+            self._gyro_bias[k] += walk * ng[3 + k]
+        accel = [f_s[k] + d.accel_bias_mps2[k] + imu.accel_noise_mps2[k] * na[k] + vib_a[k]
+                 for k in range(3)]  # fmt: skip
+        gyro = [w_s[k] + self._gyro_bias[k] + imu.gyro_noise_rad_s[k] * ng[k] + vib_g[k]
+                for k in range(3)]  # fmt: skip
+        accel, clipped_a = clip(accel, real.accel_range_mps2)  # (C1)
+        gyro, clipped_g = clip(gyro, real.gyro_range_rad_s)
+        self.clip_counts["accel"] += clipped_a
+        self.clip_counts["gyro"] += clipped_g
+        # (M1) the motors' current, ~ w^3 (power at a constant battery voltage)
+        load = sum((w / self._w_hover) ** 3 for w in rotors) / 4.0
+        mag = tuple(mag_body[k] + d.hard_iron_gauss[k] + load * d.mag_motor_gauss[k]
+                    + imu.mag_noise_gauss * nm[k] for k in range(3))  # fmt: skip
+        return accel, gyro, mag
+
     def _sonar(self, t: float) -> tuple[float | None, bool]:
         if t + 1e-9 < self._next_sonar_s:
             return None, False
@@ -337,15 +422,18 @@ class Vehicle:
         return rng_m, True
 
     def _gps(self, t: float, time_us: int) -> GpsFix | None:
+        if self._gps_delay_steps:
+            self._gps_history.append((self.state[I_POS : I_POS + 3], self.state[I_VEL : I_VEL + 3]))
         if t + 1e-9 < self._next_gps_s:
             return None
         self._next_gps_s += 1.0 / self.gps_profile.rate_hz
         faults = self.config.faults
-        s = self.state
+        pos, vel = self._gps_history[0] if self._gps_delay_steps else (
+            self.state[I_POS : I_POS + 3], self.state[I_VEL : I_VEL + 3])  # fmt: skip
         return self.gps_receiver.measure(
             time_us,
-            s[I_POS : I_POS + 3],
-            s[I_VEL : I_VEL + 3],
+            pos,
+            vel,
             lost=any(w.active(t) for w in faults.gps_loss),
             offset_ned_m=faults.gps_glitch_ned_m
             if any(w.active(t) for w in faults.gps_glitch)
