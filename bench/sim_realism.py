@@ -75,7 +75,8 @@ def log_windows(log: dict) -> dict[str, tuple[float, float]]:
     armed = log["to"][np.argmax(log["pwm"].min(axis=1) >= 1090)]
     throttle = tm[np.argmax(np.nan_to_num(mean) > 0.005)]
     high = tm[mean > 0.55]
-    return {"idle": (armed + 0.1, throttle), "hover": (high[0] + 5.0, high[-1] - 2.0)}
+    return {"idle": (float(armed + 0.1), float(throttle)),
+            "hover": (float(high[0] + 5.0), float(high[-1] - 2.0))}  # fmt: skip
 
 
 def cut(log: dict, key: str, window: tuple[float, float]) -> np.ndarray:
@@ -351,7 +352,7 @@ def figure(path: Path, real: dict, cmp: dict) -> None:
     axes[0].set_title("hover: quadrotor_local.ulg (solid) and the simulator's real profile "
                       "(dashed)")  # fmt: skip
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=60)
     plt.close(fig)
 
 
@@ -383,7 +384,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     real = analyse_real(log)
     fs = real["fs_hz"]
-    print(f"log: {args.log.name}, {fs:.1f} Hz, windows {real['windows_s']}, hover throttle "
+    win = ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, (a, b) in real["windows_s"].items())
+    print(f"log: {args.log.name}, {fs:.1f} Hz, {win}, hover throttle "
           f"{real['hover_throttle']:.3f} (pairs {real['pair_throttle'][0]:.3f}, "
           f"{real['pair_throttle'][1]:.3f}), lines {real['fundamentals_hz'][0]:.1f} and "
           f"{real['fundamentals_hz'][1]:.1f} Hz, 2nd harmonics seen at "

@@ -4,8 +4,10 @@ Speed rows: the default survey with quad-sitl's default estimator in lockstep at
 (all processes: recorder, simulator, companion, ground station; real UDP and Zenoh);
 ``speedup`` is simulated over wall seconds from the start of the flight to its end.
 Estimator rows: the default survey with each estimator (at ``--table-imu-hz``), the
-mission figures of the summary. JSON: a list of rows with ``kind`` ("speed" or
-"estimator"), ``imu_hz``, ``speedup`` and the summary fields.
+mission figures of the summary. Real rows: the same with the simulator's ``real`` sensor
+and GPS profiles (docs/SITL.md, "The real profile") for each of ``--real-estimators``
+(default cf1 only: one more survey). JSON: a list of rows with ``kind`` ("speed",
+"estimator" or "real"), ``imu_hz``, ``speedup`` and the summary fields.
 
 With ``--profile``: where a lockstep step's wall time and CPU go, per process. From the
 first speed row (unprofiled): each process's CPU (user and system, from /proc) and its
@@ -16,7 +18,8 @@ shares count): the functions with the most own time in the simulator, the compan
 the recorder.
 
     python bench/sitl.py [--imu-hz 250 50] [--estimators ...] [--table-imu-hz 250]
-                         [--gps-profile modern] [--profile] [--json FILE]
+                         [--gps-profile modern] [--profile] [--real-estimators ...]
+                         [--json FILE]
 """
 
 from __future__ import annotations
@@ -187,6 +190,12 @@ def main(argv: list[str] | None = None) -> int:
         help="IMU rate of the estimator table (default 250, quad-sitl's)",
     )
     ap.add_argument("--gps-profile", default="modern", choices=("modern", "seed"))
+    ap.add_argument(
+        "--real-estimators",
+        nargs="*",
+        default=["cf1"],
+        help="estimators flown with the real sensor and GPS profiles (default cf1; none: none)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=1, help="speed runs per rate (median kept)")
     ap.add_argument(
@@ -241,6 +250,11 @@ def main(argv: list[str] | None = None) -> int:
                       gps_profile=args.gps_profile, seed=args.seed, extra=extra)  # fmt: skip
         rows.append({"kind": "estimator", **row})
         print(f"estimator: {estimator} done", flush=True)
+    for estimator in args.real_estimators:
+        row = one_run(imu_hz=args.table_imu_hz, estimator=estimator, gps_profile="real",
+                      seed=args.seed, extra=(*extra, "--sensor-profile", "real"))  # fmt: skip
+        rows.append({"kind": "real", **row})
+        print(f"real: {estimator} done", flush=True)
     print(table([r for r in rows if r["kind"] != "profile"]))
     at_250 = [r["speedup"] for r in rows if r["kind"] == "speed" and r["imu_hz"] == 250.0
               and r["variant"] == "default"]  # fmt: skip

@@ -87,13 +87,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--sensor-profile",
         choices=sorted(IMU_PROFILES),
         default="seed",
-        help="IMU, magnetometer, barometer and sonar figures (default seed: the report's)",
+        help="IMU, magnetometer, barometer and sonar figures (default seed: the report's; "
+        "modern: a present-day set; real: modern as a real vehicle has it, fitted to a real "
+        "PX4 hover, docs/SITL.md)",
     )
     p.add_argument(
         "--gps-profile",
         choices=sorted(GPS_PROFILES),
         default="seed",
-        help="seed: PMB-648-like 1 Hz, about 12 m; modern: 10 Hz, about 1.5 m",
+        help="seed: PMB-648-like 1 Hz, about 12 m; modern: 10 Hz, about 1.5 m; real: "
+        "modern 100-200 ms late, 0.1 m/s velocity noise, accuracy that changes",
     )
     p.add_argument("--imu-hz", type=_positive, default=250.0, help="HIL_SENSOR rate (default 250)")
     p.add_argument(

@@ -78,14 +78,15 @@ def _common(p: argparse.ArgumentParser) -> None:
         choices=PROFILES,
         default="modern",
         help="IMU, magnetometer, barometer and sonar of the simulator "
-        "(default modern; seed: the report's)",
+        "(default modern; seed: the report's; real: fitted to a real PX4 hover)",
     )
     p.add_argument(
         "--gps-profile",
         choices=PROFILES,
         default="modern",
         help="GPS receiver of the simulator, and the one the companion's filter is "
-        "tuned for (default modern: 10 Hz, about 1.5 m; seed: 1 Hz, about 12 m)",
+        "tuned for (default modern: 10 Hz, about 1.5 m; seed: 1 Hz, about 12 m; real: "
+        "modern, 100-200 ms late, changing accuracy; the companion is tuned for modern)",
     )
     p.add_argument("--imu-hz", type=_positive, default=250.0, help="IMU rate (default 250)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

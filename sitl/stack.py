@@ -29,7 +29,10 @@ from sitl.missions import HOME_UCC, shift_home, shift_mission
 from sitl.procs import Child, ChildError, free_port, python_command
 from sitl.watch import BusWatch
 
-PROFILES = ("modern", "seed")
+PROFILES = ("modern", "real", "seed")  # the simulator's sensor and GPS profiles
+# The companion's position filter knows the receivers it is tuned for; the simulator's
+# real receiver is a modern one as a real vehicle carries it (docs/SITL.md).
+COMPANION_GPS_TUNING = {"modern": "modern", "real": "modern", "seed": "seed"}
 ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")  # companion.attitude
 FAST_CLOCK_PARAMS = {
     # When the vehicle's clock runs faster than the ground station's (lockstep, --speed
@@ -301,7 +304,8 @@ class Stack:
         gcs_urls = ["udpin:127.0.0.1:0", *cfg.extra_gcs_urls]
         companion_args = [
             "--sim", f"udpout:127.0.0.1:{sim_port}",
-            "--estimator", cfg.estimator, "--gps-profile", cfg.gps_profile,
+            "--estimator", cfg.estimator,
+            "--gps-profile", COMPANION_GPS_TUNING[cfg.gps_profile],
             "--declination", f"{cfg.declination_deg:g}",
             "--sysid", str(sysid), "--vehicle-id", vehicle_id,
             "--zenoh-connect", self.zenoh_endpoint,
