@@ -80,10 +80,13 @@ class Vibration:
     """(V1) lines at h times each rotor's frequency, amplitude ~ (w_i / w_hover)^2, averaged
     over the sample period as the sensor does; (V2) white broadband ~ mean (w_i / w_hover)^2."""
 
-    def __init__(self, real: RealImu, noise: NoiseBank, w_hover_rad_s: float) -> None:
+    def __init__(
+        self, real: RealImu, noise: NoiseBank, w_hover_rad_s: float, noise_scale: float = 1.0
+    ) -> None:
         self.real = real
         self._noise = noise
         self._w_hover = w_hover_rad_s
+        self._scale = noise_scale  # (N) sqrt(imu rate / reference_hz)
         n_h = len(real.accel_line_mps2)
         # cos/sin of each line's phase, per harmonic, rotor and axis
         self._cs = [
@@ -123,9 +126,10 @@ class Vibration:
                     gyr[ax] += lg[ax] * v
         n = self._noise.take(6)
         ba, bg = r.accel_broadband_mps2, r.gyro_broadband_rad_s
+        k = mean_s2 * self._scale
         for ax in range(3):
-            acc[ax] += mean_s2 * ba[ax] * n[ax]
-            gyr[ax] += mean_s2 * bg[ax] * n[3 + ax]
+            acc[ax] += k * ba[ax] * n[ax]
+            gyr[ax] += k * bg[ax] * n[3 + ax]
         return acc, gyr
 
 

@@ -56,6 +56,9 @@ class RealImu:
     # (V2) broadband vibration: white, standard deviation per sample at hover, ~ mean w^2
     accel_broadband_mps2: tuple[float, float, float]
     gyro_broadband_rad_s: tuple[float, float, float]
+    # (N) the white noise and V2 are per sample at this IMU rate (the log's); at another
+    # rate they scale by sqrt(rate / reference_hz), as averaging a flat spectrum does
+    reference_hz: float
     # drawn per vehicle from the seed (sim/realism.py), uniform in these ranges
     gyro_turn_on_bias_deg_s: tuple[float, float]  # |bias| per axis, random sign
     accel_bias_max_mps2: float  # per axis, +-
@@ -174,6 +177,7 @@ REAL_IMU = ImuProfile(
         gyro_line_rad_s=((0.0033, 0.0058, 0.0021), (0.0053, 0.0058, 0.0026)),
         accel_broadband_mps2=(0.142, 0.167, 0.190),
         gyro_broadband_rad_s=(0.0017, 0.0030, 0.0),
+        reference_hz=222.4,
         gyro_turn_on_bias_deg_s=(1.0, 5.0),
         accel_bias_max_mps2=0.15,
         misalignment_max_deg=1.0,

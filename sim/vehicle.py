@@ -144,6 +144,7 @@ class Vehicle:
         real = self.imu.real if config.noise else None
         self.draw = draw_vehicle(real, gens[7]) if real is not None else None
         self._real_gens = gens[8:10]
+        self.noise_scale = math.sqrt(config.imu_hz / real.reference_hz) if real else 1.0  # (N)
         g = self.gps_profile
         self.gps_delay_s = 0.0
         if g.delay_range_s is not None and config.noise:
@@ -174,7 +175,9 @@ class Vehicle:
         self._vibration = self._rocking = None
         if self.draw is not None:
             self._gyro_bias = list(self.draw.gyro_bias_rad_s)
-            self._vibration = Vibration(self.imu.real, NoiseBank(self._real_gens[0]), self._w_hover)
+            self._vibration = Vibration(
+                self.imu.real, NoiseBank(self._real_gens[0]), self._w_hover, self.noise_scale
+            )
             self._rocking = Rocking(self.imu.real, self._real_gens[1], self.dt_imu_s)
         self._gps_history: deque = deque(maxlen=self._gps_delay_steps + 1)
         self.gps_receiver = GpsReceiver(
@@ -389,9 +392,10 @@ class Vehicle:
         walk = imu.gyro_bias_walk_rad_s_sqrt_s * math.sqrt(self.dt_imu_s)
         for k in range(3):
             self._gyro_bias[k] += walk * ng[3 + k]
-        accel = [f_s[k] + d.accel_bias_mps2[k] + imu.accel_noise_mps2[k] * na[k] + vib_a[k]
+        c = self.noise_scale
+        accel = [f_s[k] + d.accel_bias_mps2[k] + c * imu.accel_noise_mps2[k] * na[k] + vib_a[k]
                  for k in range(3)]  # fmt: skip
-        gyro = [w_s[k] + self._gyro_bias[k] + imu.gyro_noise_rad_s[k] * ng[k] + vib_g[k]
+        gyro = [w_s[k] + self._gyro_bias[k] + c * imu.gyro_noise_rad_s[k] * ng[k] + vib_g[k]
                 for k in range(3)]  # fmt: skip
         accel, clipped_a = clip(accel, real.accel_range_mps2)  # (C1)
         gyro, clipped_g = clip(gyro, real.gyro_range_rad_s)

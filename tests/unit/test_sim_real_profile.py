@@ -44,7 +44,7 @@ def test_gyro_bias_walks_with_the_profiles_variance():
     means = gyro.reshape(windows, n, 3).mean(axis=1)
     diffs = np.diff(means, axis=0)
     sigma = IMU_PROFILES["real"].gyro_bias_walk_rad_s_sqrt_s
-    white = np.square(IMU_PROFILES["real"].gyro_noise_rad_s)
+    white = np.square(IMU_PROFILES["real"].gyro_noise_rad_s) * v.noise_scale**2
     expected = 2 * sigma**2 * window_s / 3 + 2 * white.mean() / n
     assert np.mean(diffs**2) == pytest.approx(expected, rel=0.4)
 
@@ -190,3 +190,13 @@ def test_same_seed_gives_the_same_flight_bit_for_bit():
     assert repr(a) == repr(b)
     c = samples_bytes(real_vehicle(seed=13), 1200)
     assert repr(a) != repr(c)
+
+
+def test_white_noise_is_the_logs_at_its_rate_and_scales_as_averaging_does():
+    stds = {}
+    for hz in (222.4, 55.6):
+        v = real_vehicle(seed=7, imu_hz=hz, startup_idle=False)
+        gyro = np.array([v.step(None).gyro_rad_s for _ in range(round(20 * hz))])
+        stds[hz] = gyro.std(axis=0)
+    assert stds[222.4] == pytest.approx(IMU_PROFILES["real"].gyro_noise_rad_s, rel=0.08)
+    assert stds[55.6] / stds[222.4] == pytest.approx([0.5] * 3, rel=0.08)
