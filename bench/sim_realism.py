@@ -377,9 +377,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--png", type=Path, help="write the figure of both spectra here")
     ap.add_argument("--fit", action="store_true", help="print the fitted vibration figures")
     args = ap.parse_args(argv)
+    from pyulog.exceptions import ULogException
+
     try:
         log = load_log(args.log)
-    except (OSError, KeyError, ValueError) as exc:
+    except (OSError, KeyError, ValueError, ULogException) as exc:
         print(f"sim_realism: error: {args.log}: cannot read the log ({exc})", file=sys.stderr)
         return 2
     real = analyse_real(log)
