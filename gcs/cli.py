@@ -8,10 +8,12 @@ group; this module builds the parser and maps errors to exit codes.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from importlib.metadata import version
 
 from core.errors import LinkTimeout, MissionFileError, VehicleRefused
-from gcs.commands import flight, fly, key, mission, params, status
+from gcs.commands import flight, fly, key, mission, params, shell, status
 from gcs.commands.common import (
     EXIT_BAD_INPUT,
     EXIT_NO_VEHICLE,
@@ -21,22 +23,47 @@ from gcs.commands.common import (
     positive_int,
 )
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_NO_VEHICLE", "EXIT_OK", "EXIT_REFUSED", "build_parser", "main"]
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_NO_VEHICLE",
+    "EXIT_OK",
+    "EXIT_REFUSED",
+    "build_parser",
+    "main",
+    "run",
+]
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
+CONNECT_ENV = "QUAD_GCS_CONNECT"
+EPILOG = f"""\
+connection URLs (--connect, or ${CONNECT_ENV}):
+  udpin:HOST:PORT    listen for the vehicle (udpin:0.0.0.0:14550 is the default)
+  udp://HOST:PORT    the same, as MAVSDK writes it
+  udpout:HOST:PORT   send first (e.g. to quad-sitl up's udpin endpoint)
+  tcp:HOST:PORT      connect over TCP
+  serial:DEVICE[:BAUD]  a serial port or radio, e.g. serial:/dev/ttyUSB0:57600 (default 57600)
+
+with no COMMAND on a terminal, quad-gcs starts the interactive shell (quad-gcs shell)
+
+exit codes: 0 success, 1 vehicle refused, 2 bad input, 3 no vehicle/timeout"""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(connect_default: str = DEFAULT_CONNECT) -> argparse.ArgumentParser:
+    """The parser; `connect_default` is what --connect takes when not given (main()
+    passes $QUAD_GCS_CONNECT when it is set)."""
     parser = argparse.ArgumentParser(
         prog="quad-gcs",
         description="Ground station for the quadstack companion (and any MAVLink vehicle).",
-        epilog="exit codes: 0 success, 1 vehicle refused, 2 bad input, 3 no vehicle/timeout",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version('quadstack')}")
     parser.add_argument(
         "--connect",
-        default=DEFAULT_CONNECT,
+        default=connect_default,
         metavar="URL",
-        help=f"udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT (default {DEFAULT_CONNECT})",
+        help=f"the vehicle's connection, forms below (default ${CONNECT_ENV} if set, else "
+        f"{DEFAULT_CONNECT}; now {connect_default})",
     )
     parser.add_argument(
         "--sysid",
@@ -58,16 +85,25 @@ def build_parser() -> argparse.ArgumentParser:
         help="sign every message with the 32-byte key in FILE and accept only messages "
         "signed with it (MAVLink 2 signing; make one with: quad-gcs key new FILE)",
     )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    for group in (key, status, mission, flight, fly, params):  # the order of --help
+    for group in (key, status, mission, flight, fly, params, shell):  # the order of --help
         group.add_parsers(commands)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(os.environ.get(CONNECT_ENV) or DEFAULT_CONNECT)
     args = parser.parse_args(argv)
+    if args.command is None:
+        if not (sys.stdin.isatty() and sys.stdout.isatty()):
+            parser.error("a COMMAND is required (with none, on a terminal: the shell)")
+        args.handler = shell.run_shell
+    return run(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command of `args`, its errors mapped to exit codes (also for the shell)."""
     try:
         return args.handler(args)
     except MissionFileError as error:

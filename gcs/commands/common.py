@@ -7,7 +7,9 @@ usage), 3 no vehicle or a timeout (gcs/cli.py maps the errors to them).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import sys
 
 from core.errors import LinkTimeout, MissionFileError
 from core.mission.files import FORMATS, MissionLimits, read_mission
@@ -130,15 +132,43 @@ def hinted(link: Link, error: LinkTimeout) -> LinkTimeout:
     return error
 
 
+@contextlib.contextmanager
+def linked(args: argparse.Namespace, *, wait: bool = True):
+    """The link for one command: the shell's own (`args.session_link`, kept open), or a
+    new one closed when the command ends. Timeouts carry the link's signing hint."""
+    shared = getattr(args, "session_link", None)
+    link = shared if shared is not None else open_link(args, wait=wait)
+    try:
+        yield link
+    except LinkTimeout as error:
+        raise hinted(link, error) from None
+    finally:
+        if shared is None:
+            if getattr(args, "warn_flying", False):
+                warn_if_flying(link)
+            link.close()
+
+
+def warn_if_flying(link: Link) -> None:
+    """Warn (stderr) when a one-shot command leaves the vehicle armed: once this process
+    exits nobody sends the ground-station heartbeat, and the vehicle's GCS failsafe
+    (FS_GCS_TIMEOUT, FS_GCS_ACTION) will act, as ArduPilot's does."""
+    with contextlib.suppress(LinkTimeout, OSError):
+        link.wait_for({"HEARTBEAT"}, 1.5)  # one sent after the command took effect
+    if link.armed:
+        print(
+            "quad-gcs: warning: the vehicle is armed and this command exits now: with no "
+            "ground-station heartbeat its GCS failsafe will act in a few seconds; keep a "
+            "link open (quad-gcs shell, or status --watch)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
 def with_link(action):
     def handler(args: argparse.Namespace) -> int:
-        link = open_link(args)
-        try:
+        with linked(args) as link:
             return action(link, args)
-        except LinkTimeout as error:
-            raise hinted(link, error) from None
-        finally:
-            link.close()
 
     return handler
 

@@ -18,7 +18,7 @@ from gcs.link import SETTABLE_MODES, Link
 
 def add_parsers(commands) -> None:
     """The `flight` command(s), on the subparsers of quad-gcs."""
-    link_command(commands, "arm", _arm, "arm the motors")
+    arm = link_command(commands, "arm", _arm, "arm the motors")
     disarm = link_command(commands, "disarm", _disarm, "disarm the motors")
     disarm.add_argument(
         "--force", action="store_true", help="disarm even in flight (MAVLink's 21196 in param2)"
@@ -34,10 +34,10 @@ def add_parsers(commands) -> None:
         metavar="M",
         help=f"highest altitude allowed (default {DEFAULT_LIMITS.ceiling_m:g} m)",
     )
-    link_command(commands, "start", _start, "start the mission (AUTO + MISSION_START)")
-    link_command(commands, "hold", _hold, "hold position (LOITER)")
-    link_command(commands, "rtl", _rtl, "return to launch (NAV_RETURN_TO_LAUNCH)")
-    link_command(commands, "land", _land, "land where the vehicle is (NAV_LAND)")
+    start = link_command(commands, "start", _start, "start the mission (AUTO + MISSION_START)")
+    hold = link_command(commands, "hold", _hold, "hold position (LOITER)")
+    rtl = link_command(commands, "rtl", _rtl, "return to launch (NAV_RETURN_TO_LAUNCH)")
+    land = link_command(commands, "land", _land, "land where the vehicle is (NAV_LAND)")
     goto = link_command(
         commands, "goto", _goto, "fly to LAT LON at ALT metres above home (DO_REPOSITION)"
     )
@@ -59,6 +59,10 @@ def add_parsers(commands) -> None:
         choices=list(SETTABLE_MODES),
         help=", ".join(SETTABLE_MODES),
     )
+    # Run once, these leave the vehicle armed (or flying) as the process exits: say that
+    # the GCS failsafe will act (gcs.commands.common.warn_if_flying).
+    for sub in (arm, takeoff, start, hold, rtl, land, goto, mode):
+        sub.set_defaults(warn_flying=True)
 
 
 @with_link

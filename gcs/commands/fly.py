@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from core.errors import LinkTimeout
 from gcs.commands.common import (
     EXIT_OK,
-    hinted,
+    linked,
     mission_file_parent,
-    open_link,
     positive_float,
     read_checked,
     report,
@@ -53,8 +51,7 @@ def add_parsers(commands) -> None:
 def _fly(args: argparse.Namespace) -> int:
     mission = read_checked(args)
     check_flyable(mission)
-    link = open_link(args)
-    try:
+    with linked(args) as link:
         fly(
             link,
             mission,
@@ -63,8 +60,4 @@ def _fly(args: argparse.Namespace) -> int:
             max_time_s=args.max_time,
             out=report,
         )
-    except LinkTimeout as error:
-        raise hinted(link, error) from None
-    finally:
-        link.close()
     return EXIT_OK

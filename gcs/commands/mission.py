@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from core.errors import LinkTimeout
 from core.mission.files import FORMATS, detect_format, format_mission, read_mission, write_mission
 from core.mission.summary import summarize
 from gcs.commands.common import (
     EXIT_OK,
     head,
-    hinted,
     home,
     limits,
+    linked,
     mission_file_parent,
-    open_link,
     positive_float,
     read_checked,
     report,
@@ -92,13 +90,8 @@ def _mission_show(args: argparse.Namespace) -> int:
 
 def _mission_upload(args: argparse.Namespace) -> int:
     mission = read_checked(args)  # refused before anything is sent
-    link = open_link(args)
-    try:
+    with linked(args) as link:
         count = upload_mission(link, mission)
-    except LinkTimeout as error:
-        raise hinted(link, error) from None
-    finally:
-        link.close()
     report(f"uploaded {len(mission.items)} items ({count} on the wire)")
     return EXIT_OK
 

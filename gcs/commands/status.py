@@ -9,9 +9,8 @@ import json
 from core.errors import LinkTimeout
 from gcs.commands.common import (
     EXIT_OK,
-    hinted,
     link_command,
-    open_link,
+    linked,
     positive_int,
     report,
     with_link,
@@ -62,13 +61,8 @@ def _status(args: argparse.Namespace) -> int:
         return _status_bus(args)
     if not args.all:
         return with_link(_status_one)(args)
-    link = open_link(args, wait=False)
-    try:
+    with linked(args, wait=False) as link:
         return _status_all(link, args)
-    except LinkTimeout as error:
-        raise hinted(link, error) from None
-    finally:
-        link.close()
 
 
 def _status_bus(args: argparse.Namespace) -> int:
