@@ -90,9 +90,12 @@ def upload_mission(link: Link, mission: Mission, *, progress=None) -> int:
     last_sent: WireItem | None = None
     highest_sent = -1
     silent_timeouts = 0
+    said: list[str] = []  # the vehicle's STATUSTEXTs during the upload (its reasons)
     deadline_s = time.monotonic() + timing.mission_timeout_s
     while True:
         msg = link.receive(deadline_s)
+        if msg is not None and msg.get_type() == "STATUSTEXT":
+            said.append(msg.text)
         if msg is None:
             silent_timeouts += 1
             if silent_timeouts > timing.mission_retries:
@@ -114,7 +117,11 @@ def upload_mission(link: Link, mission: Mission, *, progress=None) -> int:
             continue
         if kind == "MISSION_ACK":
             if msg.type != mavlink2.MAV_MISSION_ACCEPTED:
-                raise VehicleRefused(f"mission upload: {enum_text('MAV_MISSION_RESULT', msg.type)}")
+                raise VehicleRefused(
+                    f"mission upload: {enum_text('MAV_MISSION_RESULT', msg.type)}"
+                    + _refused_item(mission, last_sent, home_item=sends_home_item(link))
+                    + (f"; the vehicle said: {'; '.join(said)}" if said else "")
+                )
             if highest_sent == count - 1:
                 return count
             raise VehicleRefused(
@@ -129,6 +136,19 @@ def upload_mission(link: Link, mission: Mission, *, progress=None) -> int:
             progress(msg.seq + 1, count)
         silent_timeouts = 0
         deadline_s = time.monotonic() + timing.mission_timeout_s
+
+
+def _refused_item(mission: Mission, last_sent: WireItem | None, *, home_item: bool) -> str:
+    """Which item the vehicle refused: the last it received (it answers each on arrival)."""
+    if last_sent is None:
+        return " (refused the item count)"
+    seq = last_sent.seq if home_item else last_sent.seq + 1
+    if not 1 <= seq <= len(mission.items):
+        return " (at home, wire item 0)"
+    item = mission.items[seq - 1]
+    line = mission.line_of(seq)
+    where = f", line {line} of {mission.path}" if line else ""
+    return f" at item {seq} ({item.command_name} {item.command}{where})"
 
 
 def _request_with_retries(link: Link, send, accept, *, timeout_s: float, what: str):

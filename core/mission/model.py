@@ -40,6 +40,15 @@ NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
 NAV_LAND = mavlink.MAV_CMD_NAV_LAND
 NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
 DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+DO_JUMP = mavlink.MAV_CMD_DO_JUMP  # 177: param1 the item to jump to, param2 the repeat count
+# Camera items, as QGroundControl's surveys write them (the vehicle may refuse them).
+DO_DIGICAM_CONTROL = mavlink.MAV_CMD_DO_DIGICAM_CONTROL  # 203
+DO_SET_CAM_TRIGG_DIST = mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST  # 206: param1 metres, 0 = stop
+IMAGE_START_CAPTURE = mavlink.MAV_CMD_IMAGE_START_CAPTURE  # 2000
+IMAGE_STOP_CAPTURE = mavlink.MAV_CMD_IMAGE_STOP_CAPTURE  # 2001
+CAMERA_COMMANDS = frozenset(
+    {DO_DIGICAM_CONTROL, DO_SET_CAM_TRIGG_DIST, IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE}
+)
 
 COMMAND_NAMES = {
     NAV_WAYPOINT: "NAV_WAYPOINT",
@@ -48,6 +57,11 @@ COMMAND_NAMES = {
     NAV_LAND: "NAV_LAND",
     NAV_TAKEOFF: "NAV_TAKEOFF",
     DO_CHANGE_SPEED: "DO_CHANGE_SPEED",
+    DO_JUMP: "DO_JUMP",
+    DO_DIGICAM_CONTROL: "DO_DIGICAM_CONTROL",
+    DO_SET_CAM_TRIGG_DIST: "DO_SET_CAM_TRIGG_DIST",
+    IMAGE_START_CAPTURE: "IMAGE_START_CAPTURE",
+    IMAGE_STOP_CAPTURE: "IMAGE_STOP_CAPTURE",
 }
 
 FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
@@ -71,7 +85,7 @@ POSITION_FRAMES = ABSOLUTE_ALT_FRAMES | RELATIVE_ALT_FRAMES
 POSITION_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF})
 # Commands whose position fields are unused; MAV_FRAME_MISSION (2) is accepted for them,
 # as QGroundControl and MAVSDK write it.
-NO_POSITION_COMMANDS = frozenset({NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED})
+NO_POSITION_COMMANDS = frozenset({NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_JUMP} | CAMERA_COMMANDS)
 
 _FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "lat_deg", "lon_deg", "alt_m")
 
@@ -154,8 +168,12 @@ class MissionItem:
     def _may_be_nan(self, name: str) -> bool:
         if self.command == NAV_RETURN_TO_LAUNCH:
             return True  # RTL uses none of its fields
-        if self.command == DO_CHANGE_SPEED:
-            return name in ("lat_deg", "lon_deg", "alt_m")
+        if self.command == DO_CHANGE_SPEED or self.command in CAMERA_COMMANDS:
+            return name in ("lat_deg", "lon_deg", "alt_m") or (
+                self.command in CAMERA_COMMANDS and name.startswith("param")
+            )
+        if self.command == DO_JUMP:
+            return name not in ("param1", "param2")
         return name == "param4"  # yaw (or fixed-wing xtrack): NaN = keep the current behaviour
 
     def _check_params(self) -> None:
@@ -171,6 +189,22 @@ class MissionItem:
         elif self.command == NAV_LOITER_TIME and self.param1 < 0:
             raise MissionFileError(
                 f"loiter time must be >= 0 s, got {self.param1!r}", field="param1"
+            )
+        elif self.command == DO_JUMP:
+            if not (self.param1 >= 1 and self.param1 == int(self.param1)):
+                raise MissionFileError(
+                    f"DO_JUMP target must be an item number >= 1, got {self.param1!r}",
+                    field="param1",
+                )
+            if not (self.param2 >= -1 and self.param2 == int(self.param2)):
+                raise MissionFileError(
+                    f"DO_JUMP repeat count must be an integer >= -1 (-1: for ever), "
+                    f"got {self.param2!r}",
+                    field="param2",
+                )
+        elif self.command == DO_SET_CAM_TRIGG_DIST and self.param1 < 0:
+            raise MissionFileError(
+                f"camera trigger distance must be >= 0 m, got {self.param1!r}", field="param1"
             )
         elif self.command == DO_CHANGE_SPEED and not (self.param2 > 0 or self.param2 in (-1, -2)):
             raise MissionFileError(
@@ -218,6 +252,48 @@ class MissionItem:
 
 
 @dataclass(frozen=True, kw_only=True)
+class FenceZone:
+    """One geofence zone, as QGroundControl plans it: a polygon (`vertices`, degrees) or a
+    circle (`center` and `radius_m`); `inclusion` True keeps the vehicle inside it, False
+    keeps it out."""
+
+    inclusion: bool
+    vertices: tuple[tuple[float, float], ...] = ()
+    center: tuple[float, float] | None = None
+    radius_m: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.center is None:
+            if len(self.vertices) < 3:
+                raise MissionFileError(
+                    f"a fence polygon needs at least 3 vertices, got {len(self.vertices)}",
+                    field="geoFence",
+                )
+        elif not (self.radius_m is not None and math.isfinite(self.radius_m) and self.radius_m > 0):
+            raise MissionFileError(
+                f"a fence circle's radius must be > 0 m, got {self.radius_m!r}", field="geoFence"
+            )
+        for lat_deg, lon_deg in self.vertices + ((self.center,) if self.center else ()):
+            _check_lat_lon(lat_deg, lon_deg, prefix="fence ")
+
+    @property
+    def kind(self) -> str:
+        return "circle" if self.center is not None else "polygon"
+
+
+@dataclass(frozen=True, kw_only=True)
+class RallyPoint:
+    """A rally point: degrees, and metres above home (QGC's rally altitude)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+    def __post_init__(self) -> None:
+        _check_lat_lon(self.lat_deg, self.lon_deg, prefix="rally point ")
+
+
+@dataclass(frozen=True, kw_only=True)
 class MissionOrigin:
     """Where a mission was read from: the file, the line of home and of each item."""
 
@@ -236,6 +312,8 @@ class Mission:
 
     items: tuple[MissionItem, ...]
     home: Home | None = None
+    fence: tuple[FenceZone, ...] = ()
+    rally: tuple[RallyPoint, ...] = ()
     origin: MissionOrigin | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -255,6 +333,17 @@ class Mission:
                     "(seq 0 is home)",
                     field="seq",
                     line=self.line_of(index + 1),
+                    path=self.origin.path if self.origin else None,
+                )
+        for item in self.items:
+            if item.command == DO_JUMP and not (
+                1 <= item.param1 <= len(self.items) and item.param1 != item.seq
+            ):
+                raise MissionFileError(
+                    f"DO_JUMP (item {item.seq}) jumps to item {item.param1:g}, which is not "
+                    f"another item of the mission (1..{len(self.items)})",
+                    field="param1",
+                    line=self.line_of(item.seq),
                     path=self.origin.path if self.origin else None,
                 )
         if self.origin is not None and len(self.origin.item_lines) != len(self.items):

@@ -56,10 +56,26 @@ def home_item(items: list[MissionItem]) -> MissionItem | None:
     return None
 
 
+# The commands `build_plan` flies. The item model also takes DO_JUMP and camera items (a
+# ground station reads them from QGC files); until the vehicle executes them it refuses
+# them, as it did before the model took them, rather than skip them without a word.
+FLOWN_COMMANDS = frozenset(
+    {NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED}
+)
+
+
 def make_item(**fields) -> tuple[MissionItem | None, int, str]:
     """Build one item from wire fields: (item, MAV_MISSION_RESULT, reason)."""
     try:
-        return MissionItem(**fields), mavlink.MAV_MISSION_ACCEPTED, ""
+        item = MissionItem(**fields)
+        if item.command not in FLOWN_COMMANDS:
+            return (
+                None,
+                mavlink.MAV_MISSION_UNSUPPORTED,
+                f"item {item.seq}: {item.command_name} ({item.command}) is not executed by "
+                "this vehicle",
+            )
+        return item, mavlink.MAV_MISSION_ACCEPTED, ""
     except MissionFileError as exc:
         return None, _FIELD_RESULT.get(exc.field or "", mavlink.MAV_MISSION_ERROR), str(exc)
     except (TypeError, ValueError) as exc:

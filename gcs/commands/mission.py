@@ -93,6 +93,11 @@ def _mission_upload(args: argparse.Namespace) -> int:
     with linked(args) as link:
         count = upload_mission(link, mission)
     report(f"uploaded {len(mission.items)} items ({count} on the wire)")
+    if mission.fence or mission.rally:
+        report(
+            f"not uploaded: the file's geofence ({len(mission.fence)} zones) and rally points "
+            f"({len(mission.rally)}); the ground station sends the mission only"
+        )
     return EXIT_OK
 
 

@@ -1,5 +1,6 @@
 """``quad-gcs`` with no command on a terminal is the shell: driven through a real
-pseudo-terminal against a real ``quad-sitl up`` stack, it uploads (by Tab completion),
+pseudo-terminal against a real ``quad-sitl up`` stack, it says which item of a QGC survey
+the vehicle refuses, uploads (by Tab completion),
 arms, takes off, sits idle longer than the vehicle's GCS failsafe timeout, flies the
 mission, lands, and the vehicle never says FAILSAFE (in the shell nor in its log)."""
 
@@ -12,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from sitl_helpers import TEST_IMU_HZ
 
@@ -28,6 +30,7 @@ from logs.reader import read_log
 from logs.review import review_flight
 from sitl.missions import HOME_UCC
 
+SURVEY = Path(__file__).parent.parent / "data" / "missions" / "qgc4_survey.plan"
 IDLE_S = 8.0  # longer than the companion's FS_GCS_TIMEOUT (5 s of wall time)
 
 
@@ -104,6 +107,9 @@ def test_the_shell_flies_a_mission_with_no_gcs_failsafe(spawn, tmp_path):
     try:
         term.expect(r"quad-gcs shell: vehicle 1 on udpout:127\.0\.0\.1:" + port, 60)
         term.expect(r"quad-gcs \w+> ")
+        term.send(f"mission upload {SURVEY}\n")  # the vehicle refuses camera items: which?
+        term.expect(r"vehicle refused: mission upload: MAV_MISSION_UNSUPPORTED.* at item 3 "
+                    r"\(DO_SET_CAM_TRIGG_DIST 206, line \d+ of ")  # fmt: skip
         term.send("mission up\t")  # Tab completes the action...
         term.expect(r"mission upload")
         term.send(" shellm\t")  # ...and the file name

@@ -136,7 +136,10 @@ def test_round_trip_is_exact_and_our_writer_is_byte_stable(source, fmt):
         return
     again = parse_mission(text, fmt=fmt)
     expected_home = None if fmt == "csv" else mission.home
-    assert again == Mission(items=mission.items, home=expected_home)
+    plan = fmt == "plan"  # only a .plan carries the geofence and the rally points
+    assert again == Mission(items=mission.items, home=expected_home,
+                            fence=mission.fence if plan else (),
+                            rally=mission.rally if plan else ())  # fmt: skip
     assert format_mission(again, fmt) == text
 
 
@@ -233,7 +236,7 @@ def test_plan_json_syntax_error_names_its_line(tmp_path):
     assert (error.line, error.field) == (39, "json")
 
 
-def test_plan_complex_item_is_refused_with_its_line(tmp_path):
+def test_plan_complex_item_of_no_known_kind_is_refused_with_its_line(tmp_path):
     text = (DATA / "qgc_docs_example.plan").read_text()
     text = text.replace(
         '"type": "SimpleItem"\n            },\n            {\n                "autoC',
@@ -241,7 +244,7 @@ def test_plan_complex_item_is_refused_with_its_line(tmp_path):
         1,
     )
     error = _refusal(_write(tmp_path, "bad.plan", text))
-    assert (error.line, error.field) == (34, "mission.items[1].type")
+    assert (error.line, error.field) == (34, "mission.items[1].complexItemType")
 
 
 def test_csv_syntax_error_names_line_and_column(tmp_path):

@@ -3,9 +3,13 @@
 Reading takes `mission.items` of type "SimpleItem" (command, frame, autoContinue and the
 seven `params`, where null means NaN, as QGC writes it) and `mission.plannedHomePosition`
 [lat, lon, alt above mean sea level], which becomes `Mission.home` (None when latitude
-and longitude are both 0). "ComplexItem" entries (surveys, corridor scans) are refused:
-QGroundControl expands them only when it uploads. `doJumpId` is ignored; item k of the
-list is seq k + 1. Geofence and rally points are not read.
+and longitude are both 0). A "ComplexItem" of complexItemType "survey" or "CorridorScan"
+(QGC 4.x) contributes the simple items QGC generated and stored in it,
+`TransectStyleComplexItem.Items`, which are what QGC uploads; a structure scan stores none
+and is refused. Items are numbered in file order (seq 1..n, complex items expanded); a
+DO_JUMP's param1, which QGC writes as the target's `doJumpId`, becomes the target's seq.
+`geoFence` (polygons and circles, inclusion or exclusion) becomes `Mission.fence` and
+`rallyPoints.points` [lat, lon, alt above home] `Mission.rally`.
 
 Writing produces what MAVSDK's importer requires: top-level "version": 1, a mission
 with "version": 2, and "geoFence" and "rallyPoints" objects of version 2 (empty), with
@@ -15,6 +19,7 @@ sorted keys and a 4-space indent, like QGroundControl.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import json
 import json.decoder
 import json.scanner
@@ -24,7 +29,17 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from core.errors import MissionFileError
 from core.mission.formats.numbers import json_number
-from core.mission.model import Home, Mission, MissionItem, MissionOrigin
+from core.mission.model import (
+    DO_JUMP,
+    FenceZone,
+    Home,
+    Mission,
+    MissionItem,
+    MissionOrigin,
+    RallyPoint,
+)
+
+EXPANDED_COMPLEX_ITEMS = ("survey", "CorridorScan")
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 MAV_TYPE_QUADROTOR = mavlink.MAV_TYPE_QUADROTOR
@@ -124,24 +139,149 @@ def parse(text: str, *, path: str) -> Mission:
     json_items = _require(mission, "items", list, path=path, where="mission.")
     items: list[MissionItem] = []
     lines: list[int] = []
+    jump_ids: dict[int, int] = {}  # doJumpId -> seq
+    for where, json_item, line in _simple_items(json_items, mission, path=path):
+        try:
+            items.append(_parse_item(json_item, seq=len(items) + 1, path=path, where=where))
+        except MissionFileError as error:
+            raise _located(error, path=path, line=line, where=where) from None
+        lines.append(line or 0)
+        jump_id = json_item.get("doJumpId")
+        if isinstance(jump_id, int) and not isinstance(jump_id, bool):
+            jump_ids.setdefault(jump_id, len(items))
+    for index, item in enumerate(items):
+        if item.command == DO_JUMP:
+            target = jump_ids.get(int(item.param1)) if item.param1 == int(item.param1) else None
+            if target is None:
+                raise MissionFileError(
+                    f"DO_JUMP to doJumpId {item.param1:g}: no item has that doJumpId",
+                    path=path,
+                    line=lines[index],
+                    field="params[0]",
+                )
+            items[index] = dataclasses.replace(item, param1=float(target))
+    origin = MissionOrigin(path=path, home_line=_line(mission), item_lines=tuple(lines))
+    return Mission(
+        items=tuple(items),
+        home=home,
+        fence=_parse_fence(root.get("geoFence"), path=path),
+        rally=_parse_rally(root.get("rallyPoints"), path=path),
+        origin=origin,
+    )
+
+
+def _located(error: MissionFileError, *, path: str, line, where: str) -> MissionFileError:
+    located = error.located(path=path, line=line)
+    if error.field is not None and not error.field.startswith(("mission.", "geoFence", "rally")):
+        located = MissionFileError(
+            located.reason, path=located.path, line=located.line, field=f"{where}{error.field}"
+        )
+    return located
+
+
+def _simple_items(json_items: list, mission, *, path: str):
+    """(where, JSON simple item, line) in flying order, complex items expanded."""
     for index, json_item in enumerate(json_items):
         where = f"mission.items[{index}]."
         line = _line(json_item) or _line(mission)
-        try:
-            items.append(_parse_item(json_item, seq=index + 1, path=path, where=where))
-        except MissionFileError as error:
-            located = error.located(path=path, line=line)
-            if error.field is not None and not error.field.startswith("mission."):
-                located = MissionFileError(
-                    located.reason,
-                    path=located.path,
-                    line=located.line,
-                    field=f"{where}{error.field}",
+        if not (isinstance(json_item, dict) and json_item.get("type") == "ComplexItem"):
+            yield where, json_item, line
+            continue
+        kind = json_item.get("complexItemType")
+        transect = json_item.get("TransectStyleComplexItem")
+        if kind not in EXPANDED_COMPLEX_ITEMS or not isinstance(transect, dict):
+            raise MissionFileError(
+                f"complex item {kind!r} is not supported: only {', '.join(EXPANDED_COMPLEX_ITEMS)}"
+                " (QGC 4.x, with the items QGC generated in TransectStyleComplexItem.Items)",
+                path=path,
+                line=line,
+                field=f"{where}complexItemType",
+            )
+        inner = _require(
+            transect, "Items", list, path=path, where=f"{where}TransectStyleComplexItem."
+        )
+        if not inner:
+            raise MissionFileError(
+                f"the {kind} holds no generated items (TransectStyleComplexItem.Items is empty)",
+                path=path,
+                line=line,
+                field=f"{where}TransectStyleComplexItem.Items",
+            )
+        for k, json_inner in enumerate(inner):
+            yield (
+                f"{where}TransectStyleComplexItem.Items[{k}].",
+                json_inner,
+                _line(json_inner) or line,
+            )
+
+
+def _point(value, n: int, *, what: str, path: str, line) -> tuple[float, ...]:
+    if not (
+        isinstance(value, list)
+        and len(value) >= n
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value[:n])
+    ):
+        raise MissionFileError(
+            f"{what} must be [{', '.join(('lat', 'lon', 'alt')[:n])}], got {value!r}",
+            path=path,
+            line=line,
+            field=what,
+        )
+    return tuple(float(v) for v in value[:n])
+
+
+def _parse_fence(fence, *, path: str) -> tuple[FenceZone, ...]:
+    if fence is None:
+        return ()
+    line = _line(fence)
+    zones = []
+    try:
+        for i, polygon in enumerate(
+            _require(fence, "polygons", list, path=path, where="geoFence.")
+        ):
+            where = f"geoFence.polygons[{i}]"
+            vertices = _require(polygon, "polygon", list, path=path, where=f"{where}.")
+            zones.append(
+                FenceZone(
+                    inclusion=_require(polygon, "inclusion", bool, path=path, where=f"{where}."),
+                    vertices=tuple(
+                        _point(v, 2, what=f"{where}.polygon", path=path, line=_line(polygon))
+                        for v in vertices
+                    ),
                 )
-            raise located from None
-        lines.append(line or 0)
-    origin = MissionOrigin(path=path, home_line=_line(mission), item_lines=tuple(lines))
-    return Mission(items=tuple(items), home=home, origin=origin)
+            )
+        for i, circle in enumerate(_require(fence, "circles", list, path=path, where="geoFence.")):
+            where = f"geoFence.circles[{i}]"
+            shape = _require(circle, "circle", dict, path=path, where=f"{where}.")
+            center = _require(shape, "center", list, path=path, where=f"{where}.circle.")
+            zones.append(
+                FenceZone(
+                    inclusion=_require(circle, "inclusion", bool, path=path, where=f"{where}."),
+                    center=_point(center, 2, what=f"{where}.circle.center", path=path, line=line),
+                    radius_m=float(
+                        _require(shape, "radius", float, path=path, where=f"{where}.circle.")
+                    ),
+                )
+            )
+    except MissionFileError as error:
+        raise error.located(path=path, line=error.line or line) from None
+    return tuple(zones)
+
+
+def _parse_rally(rally, *, path: str) -> tuple[RallyPoint, ...]:
+    if rally is None:
+        return ()
+    points = _require(rally, "points", list, path=path, where="rallyPoints.")
+    out = []
+    for i, point in enumerate(points):
+        lat_deg, lon_deg, alt_m = _point(
+            point, 3, what=f"rallyPoints.points[{i}]", path=path, line=_line(rally)
+        )
+        try:
+            out.append(RallyPoint(lat_deg=lat_deg, lon_deg=lon_deg, alt_m=alt_m))
+        except MissionFileError as error:
+            raise error.located(path=path, line=_line(rally)) from None
+    return tuple(out)
 
 
 def _parse_home(mission: dict, *, path: str) -> Home | None:
@@ -172,8 +312,8 @@ def _parse_item(json_item, *, seq: int, path: str, where: str) -> MissionItem:
     item_type = _require(json_item, "type", str, path=path, where="")
     if item_type != "SimpleItem":
         raise MissionFileError(
-            f'unsupported item type {item_type!r}: only "SimpleItem" (QGroundControl '
-            "expands survey and corridor items only when it uploads them)",
+            f'unsupported item type {item_type!r}: only "SimpleItem" and "ComplexItem" '
+            "(survey, CorridorScan)",
             field="type",
         )
     command = _require(json_item, "command", int, path=path, where="")
@@ -234,7 +374,23 @@ def write(mission: Mission, *, path: str | None = None) -> str:
     ]
     document = {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": {
+            "circles": [
+                {
+                    "circle": {"center": list(z.center), "radius": z.radius_m},
+                    "inclusion": z.inclusion,
+                    "version": 1,
+                }
+                for z in mission.fence
+                if z.kind == "circle"
+            ],
+            "polygons": [
+                {"inclusion": z.inclusion, "polygon": [list(v) for v in z.vertices], "version": 1}
+                for z in mission.fence
+                if z.kind == "polygon"
+            ],
+            "version": 2,
+        },
         "groundStation": "quad-gcs",
         "mission": {
             "cruiseSpeed": 15,
@@ -245,7 +401,10 @@ def write(mission: Mission, *, path: str | None = None) -> str:
             "vehicleType": MAV_TYPE_QUADROTOR,
             "version": 2,
         },
-        "rallyPoints": {"points": [], "version": 2},
+        "rallyPoints": {
+            "points": [[p.lat_deg, p.lon_deg, p.alt_m] for p in mission.rally],
+            "version": 2,
+        },
         "version": 1,
     }
     return json.dumps(document, indent=4, sort_keys=True, allow_nan=False) + "\n"
