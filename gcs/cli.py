@@ -10,9 +10,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from importlib.metadata import version
 
 from core.errors import LinkTimeout, MissionFileError, VehicleRefused
+from core.version import add_version_option
 from gcs.commands import flight, fly, key, mission, params, shell, status
 from gcs.commands.common import (
     EXIT_BAD_INPUT,
@@ -57,7 +57,7 @@ def build_parser(connect_default: str = DEFAULT_CONNECT) -> argparse.ArgumentPar
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {version('quadstack')}")
+    add_version_option(parser)
     parser.add_argument(
         "--connect",
         default=connect_default,

@@ -156,8 +156,12 @@ def fly(
     max_time_s: float | None = None,
     max_leg_m: float = 5000.0,
     out: Callable[[str], None] = print,
+    status: Callable[[str], None] | None = None,
     progress_interval_s: float = 1.0,
 ) -> FlyResult:
+    """Fly `mission`; events go to `out`, the once-a-second progress line to `status`
+    (default `out`; quad-gcs redraws it in place on a terminal)."""
+    status = status if status is not None else out
     check_flyable(mission)
     alt_m = takeoff_alt_m if takeoff_alt_m is not None else takeoff_altitude_m(mission)
     summary = summarize(mission, speed_m_s=speed_m_s)
@@ -228,7 +232,7 @@ def fly(
                     out(f"mission resumed in AUTO {at}")
                     away_in = None
             if time.monotonic() >= next_line_s:
-                out(progress.line())
+                status(progress.line())
                 next_line_s = time.monotonic() + progress_interval_s
     finally:
         link.listeners.remove(progress.on_message)

@@ -172,8 +172,9 @@ def _request_with_retries(link: Link, send, accept, *, timeout_s: float, what: s
     raise LinkTimeout(f"{what}: no answer after {retries} retries of {timeout_s:g} s")
 
 
-def download_mission(link: Link) -> Mission:
-    """Download the vehicle's mission (home from seq 0 on an ArduPilot vehicle)."""
+def download_mission(link: Link, *, progress=None) -> Mission:
+    """Download the vehicle's mission (home from seq 0 on an ArduPilot vehicle).
+    `progress(received, total)` after each item."""
     sysid, compid = link.target
     timing = link.timing
     count_msg = _request_with_retries(
@@ -197,6 +198,8 @@ def download_mission(link: Link) -> Mission:
             what=f"mission download (item {seq})",
         )
         items.append(wire_from_message(msg))
+        if progress is not None:
+            progress(len(items), count_msg.count)
     link.mav.mission_ack_send(sysid, compid, mavlink2.MAV_MISSION_ACCEPTED, MISSION_TYPE)
     return mission_from_wire(items, home_item=sends_home_item(link))
 

@@ -18,6 +18,7 @@ import zenoh
 
 from core import bus
 from core.errors import LogFileError, StorageError
+from core.version import add_version_option
 from logs import review_cli
 from logs.info import format_info, info_dict, read_info
 from logs.recorder import Recorder, RecorderConfig
@@ -37,6 +38,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="quad-logs", description=__doc__.split("\n")[0], epilog=__doc__)
+    add_version_option(parser)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     record = sub.add_parser("record", help="record quad/** (or one vehicle) to MCAP files")

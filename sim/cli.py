@@ -10,6 +10,7 @@ from pathlib import Path
 from zenoh import ZError
 
 from core.bus import add_zenoh_arguments
+from core.version import add_version_option
 from sim.environment import WindConfig
 from sim.link import LinkConfig, SimLink
 from sim.sensors import GPS_PROFILES, IMU_PROFILES
@@ -68,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         "stack sends to it first, then gets HIL_SENSOR, HIL_GPS, DISTANCE_SENSOR and "
         "HIL_STATE_QUATERNION (truth) and answers with HIL_ACTUATOR_CONTROLS.",
     )
+    add_version_option(p)
     p.add_argument(
         "--link",
         type=_udpin,

@@ -24,6 +24,7 @@ from pathlib import Path
 from core.errors import MissionFileError
 from core.mission.files import read_mission, write_mission
 from core.mission.summary import summarize
+from core.version import add_version_option
 from sitl.faults import parse_faults
 from sitl.missions import FLEET_CLEARANCE_M, default_mission, fleet_spacing_m
 from sitl.procs import ChildError
@@ -134,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="quad-sitl", description=text[1].replace("\n", " "), epilog=text[2].replace("\n", " ")
     )
+    add_version_option(p)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser(
         "run",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from gcs.commands.common import (
     EXIT_OK,
@@ -58,6 +59,26 @@ def _fly(args: argparse.Namespace) -> int:
             speed_m_s=args.speed,
             takeoff_alt_m=args.takeoff_alt,
             max_time_s=args.max_time,
-            out=report,
+            **_outputs(sys.stdout),
         )
     return EXIT_OK
+
+
+def _outputs(stream) -> dict:
+    """On a terminal, one status line redrawn in place, events printed above it; plain
+    lines otherwise (a log, a pipe)."""
+    if not stream.isatty():
+        return {"out": report}
+    shown = []  # whether a status line is on screen
+
+    def out(text: str) -> None:
+        stream.write(("\r\x1b[K" if shown else "") + text + "\n")
+        stream.flush()
+        shown.clear()
+
+    def status(text: str) -> None:
+        stream.write("\r\x1b[K" + text)
+        stream.flush()
+        shown.append(True)
+
+    return {"out": out, "status": status}

@@ -20,6 +20,7 @@ from gcs.commands.common import (
 )
 from gcs.link import Link
 from gcs.mission_transfer import clear_mission, download_mission, upload_mission
+from gcs.progress import Progress
 from gcs.show import summary_json, summary_text
 
 
@@ -91,7 +92,7 @@ def _mission_show(args: argparse.Namespace) -> int:
 def _mission_upload(args: argparse.Namespace) -> int:
     mission = read_checked(args)  # refused before anything is sent
     with linked(args) as link:
-        count = upload_mission(link, mission)
+        count = upload_mission(link, mission, progress=Progress("uploading"))
     report(f"uploaded {len(mission.items)} items ({count} on the wire)")
     if mission.fence or mission.rally:
         report(
@@ -103,7 +104,7 @@ def _mission_upload(args: argparse.Namespace) -> int:
 
 @with_link
 def _mission_download(link: Link, args: argparse.Namespace) -> int:
-    mission = download_mission(link)
+    mission = download_mission(link, progress=Progress("downloading"))
     if args.file is None:
         print(format_mission(mission, args.format or "wpl"), end="")
     else:

@@ -36,7 +36,9 @@ def add_parsers(commands) -> None:
     param_list_parser.add_argument("--json", action="store_true", help="print JSON")
     param_list_parser.set_defaults(handler=_param_list)
     param_get_parser = param_commands.add_parser(
-        "get", help="print one parameter", description="Print one parameter."
+        "get",
+        help="print one parameter",
+        description="Print one parameter (NAME in any case: the vehicle's are upper case).",
     )
     param_get_parser.add_argument("name", metavar="NAME")
     param_get_parser.set_defaults(handler=_param_get)
@@ -64,6 +66,12 @@ def add_parsers(commands) -> None:
     param_load.set_defaults(handler=_param_load)
 
 
+def vehicle_name(text: str) -> str:
+    """Parameter names are case-insensitive here: ArduPilot's and PX4's are upper case,
+    and the vehicle matches them exactly (`param get wpnav_speed` asks for WPNAV_SPEED)."""
+    return check_name(text).upper()
+
+
 @with_link
 def _param_list(link: Link, args: argparse.Namespace) -> int:
     params = param_list(link)
@@ -76,14 +84,14 @@ def _param_list(link: Link, args: argparse.Namespace) -> int:
 
 @with_link
 def _param_get(link: Link, args: argparse.Namespace) -> int:
-    value = param_get(link, check_name(args.name))
+    value = param_get(link, vehicle_name(args.name))
     print(f"{value.name} {value.text}")
     return EXIT_OK
 
 
 @with_link
 def _param_set(link: Link, args: argparse.Namespace) -> int:
-    value = param_set(link, check_name(args.name), args.value)
+    value = param_set(link, vehicle_name(args.name), args.value)
     print(f"{value.name} {value.text}")
     return EXIT_OK
 

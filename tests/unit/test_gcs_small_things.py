@@ -1,0 +1,67 @@
+"""--version from the package metadata, transfer progress (a bar on a terminal, plain
+lines otherwise), the fly status line redrawn in place, case-insensitive parameter names."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from importlib.metadata import version
+
+import pytest
+
+from gcs.commands.fly import _outputs
+from gcs.commands.params import vehicle_name
+from gcs.progress import Progress
+
+
+@pytest.mark.parametrize(
+    ("module", "prog"),
+    [("gcs.cli", "quad-gcs"), ("sim.cli", "quad-sim"), ("logs.cli", "quad-logs"),
+     ("sitl.cli", "quad-sitl")],
+)  # fmt: skip
+def test_version_comes_from_the_package_metadata(module, prog):
+    done = subprocess.run([sys.executable, "-m", module, "--version"], capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == f"{prog} {version('quadstack')}"
+
+
+def test_progress_is_a_bar_on_a_terminal_and_a_few_lines_otherwise():
+    tty = io.StringIO()
+    bar = Progress("uploading", stream=tty, tty=True)
+    for done in range(1, 11):
+        bar(done, 10)
+    assert tty.getvalue().count("\r") == 10 and tty.getvalue().endswith("] 10/10\n")
+    assert "[" + "#" * 15 + "-" * 15 + "] 5/10" in tty.getvalue()
+    plain = io.StringIO()
+    lines = Progress("uploading", stream=plain, tty=False)
+    for done in range(1, 101):
+        lines(done, 100)
+    assert plain.getvalue().splitlines() == [
+        "uploading: 1/100 items", "uploading: 25/100 items", "uploading: 50/100 items",
+        "uploading: 75/100 items", "uploading: 100/100 items",
+    ]  # fmt: skip
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_fly_redraws_one_status_line_on_a_terminal():
+    screen = _Terminal()
+    outputs = _outputs(screen)
+    outputs["status"]("item 1/4, 50 m to go")
+    outputs["status"]("item 1/4, 45 m to go")
+    outputs["out"]("vehicle: reached item 1")
+    assert screen.getvalue() == (
+        "\r\x1b[Kitem 1/4, 50 m to go\r\x1b[Kitem 1/4, 45 m to go\r\x1b[Kvehicle: reached item 1\n"
+    )
+    assert set(_outputs(io.StringIO())) == {"out"}  # not a terminal: plain lines
+
+
+def test_parameter_names_are_case_insensitive():
+    assert vehicle_name("wpnav_speed") == "WPNAV_SPEED"
+    with pytest.raises(ValueError, match="16 printable"):
+        vehicle_name("a" * 17)
