@@ -8,6 +8,7 @@ group; this module builds the parser and maps errors to exit codes.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
@@ -19,6 +20,7 @@ from gcs.commands.common import (
     EXIT_NO_VEHICLE,
     EXIT_OK,
     EXIT_REFUSED,
+    add_json_options,
     positive_float,
     positive_int,
 )
@@ -89,6 +91,7 @@ def build_parser(connect_default: str = DEFAULT_CONNECT) -> argparse.ArgumentPar
 
     for group in (key, status, mission, flight, fly, params, shell):  # the order of --help
         group.add_parsers(commands)
+    add_json_options(parser)
     return parser
 
 
@@ -103,27 +106,29 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the command of `args`, its errors mapped to exit codes (also for the shell)."""
+    """Run the command of `args`, its errors mapped to exit codes (also for the shell).
+    With --json an error is also printed on stdout as {"ok": false, "error", "exit_code"}."""
     try:
         return args.handler(args)
     except MissionFileError as error:
-        print(f"quad-gcs: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _failed(args, str(error), EXIT_BAD_INPUT)
     except VehicleRefused as error:
-        print(f"quad-gcs: vehicle refused: {error}", file=sys.stderr)
-        return EXIT_REFUSED
+        return _failed(args, f"vehicle refused: {error}", EXIT_REFUSED)
     except LinkTimeout as error:
-        print(f"quad-gcs: {error}", file=sys.stderr)
-        return EXIT_NO_VEHICLE
+        return _failed(args, str(error), EXIT_NO_VEHICLE)
     except ValueError as error:
-        print(f"quad-gcs: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _failed(args, str(error), EXIT_BAD_INPUT)
     except OSError as error:  # the link's socket or serial port failed
-        print(f"quad-gcs: link failed: {error}", file=sys.stderr)
-        return EXIT_NO_VEHICLE
+        return _failed(args, f"link failed: {error}", EXIT_NO_VEHICLE)
     except KeyboardInterrupt:
-        print("quad-gcs: interrupted", file=sys.stderr)
-        return 130
+        return _failed(args, "interrupted", 130)
+
+
+def _failed(args: argparse.Namespace, message: str, code: int) -> int:
+    print(f"quad-gcs: {message}", file=sys.stderr)
+    if getattr(args, "json", False):
+        print(json.dumps({"ok": False, "error": message, "exit_code": code}), flush=True)
+    return code
 
 
 if __name__ == "__main__":

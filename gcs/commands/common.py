@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import math
 import sys
 
@@ -175,6 +176,30 @@ def with_link(action):
 
 def report(text: str) -> None:
     print(text, flush=True)
+
+
+def result(args: argparse.Namespace, text: str, **fields) -> None:
+    """A command's result: the line `text`, or with --json one JSON object
+    {"ok": true, "message": text, **fields} (errors: gcs.cli.run)."""
+    if getattr(args, "json", False):
+        print(json.dumps({"ok": True, "message": text, **fields}), flush=True)
+    else:
+        report(text)
+
+
+def add_json_options(parser: argparse.ArgumentParser) -> None:
+    """--json on every command that lacks it (one style: a flag; JSON on stdout)."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        if "--json" not in parser._option_string_actions:
+            parser.add_argument(
+                "--json", action="store_true", help="print the result (or the error) as JSON"
+            )
+        return
+    for sub in subs:
+        for name, child in sub.choices.items():
+            if name != "shell":
+                add_json_options(child)
 
 
 def read_checked(args: argparse.Namespace):

@@ -10,7 +10,7 @@ from gcs.commands.common import (
     finite,
     link_command,
     positive_float,
-    report,
+    result,
     with_link,
 )
 from gcs.link import SETTABLE_MODES, Link
@@ -68,14 +68,14 @@ def add_parsers(commands) -> None:
 @with_link
 def _arm(link: Link, args: argparse.Namespace) -> int:
     link.arm()
-    report("armed")
+    result(args, "armed")
     return EXIT_OK
 
 
 @with_link
 def _disarm(link: Link, args: argparse.Namespace) -> int:
     link.disarm(force=args.force)
-    report("disarmed")
+    result(args, "disarmed")
     return EXIT_OK
 
 
@@ -89,35 +89,35 @@ def _takeoff(args: argparse.Namespace) -> int:
 
 def _do_takeoff(link: Link, args: argparse.Namespace) -> int:
     link.takeoff(args.alt)
-    report(f"taking off to {args.alt:g} m")
+    result(args, f"taking off to {args.alt:g} m", alt_m=args.alt)
     return EXIT_OK
 
 
 @with_link
 def _start(link: Link, args: argparse.Namespace) -> int:
     link.start_mission()
-    report("mission started")
+    result(args, "mission started")
     return EXIT_OK
 
 
 @with_link
 def _hold(link: Link, args: argparse.Namespace) -> int:
     link.hold()
-    report("holding (LOITER)")
+    result(args, "holding (LOITER)")
     return EXIT_OK
 
 
 @with_link
 def _rtl(link: Link, args: argparse.Namespace) -> int:
     link.return_to_launch()
-    report("returning to launch")
+    result(args, "returning to launch")
     return EXIT_OK
 
 
 @with_link
 def _land(link: Link, args: argparse.Namespace) -> int:
     link.land()
-    report("landing")
+    result(args, "landing")
     return EXIT_OK
 
 
@@ -131,12 +131,12 @@ def _goto(args: argparse.Namespace) -> int:
 
 def _do_goto(link: Link, args: argparse.Namespace) -> int:
     link.goto(args.lat, args.lon, args.alt)
-    report(f"going to {args.lat:.7f}, {args.lon:.7f} at {args.alt:g} m")
+    result(args, f"going to {args.lat:.7f}, {args.lon:.7f} at {args.alt:g} m")
     return EXIT_OK
 
 
 @with_link
 def _mode(link: Link, args: argparse.Namespace) -> int:
     link.set_mode(args.name)
-    report(f"mode {args.name}")
+    result(args, f"mode {args.name}", mode=args.name)
     return EXIT_OK

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from gcs.commands.common import (
@@ -12,6 +13,7 @@ from gcs.commands.common import (
     positive_float,
     read_checked,
     report,
+    result,
 )
 from gcs.fly import check_flyable, fly
 
@@ -53,20 +55,28 @@ def _fly(args: argparse.Namespace) -> int:
     mission = read_checked(args)
     check_flyable(mission)
     with linked(args) as link:
-        fly(
+        flown = fly(
             link,
             mission,
             speed_m_s=args.speed,
             takeoff_alt_m=args.takeoff_alt,
             max_time_s=args.max_time,
-            **_outputs(sys.stdout),
+            **_outputs(sys.stdout, as_json=args.json),
         )
+    if args.json:  # the text output said it already
+        result(args, "mission complete, landed and disarmed", items=flown.items,
+               duration_s=round(flown.duration_s, 1))  # fmt: skip
     return EXIT_OK
 
 
-def _outputs(stream) -> dict:
+def _outputs(stream, *, as_json: bool = False) -> dict:
     """On a terminal, one status line redrawn in place, events printed above it; plain
-    lines otherwise (a log, a pipe)."""
+    lines otherwise (a log, a pipe); with --json one JSON object a line."""
+    if as_json:
+        return {
+            "out": lambda text: report(json.dumps({"event": text})),
+            "status": lambda text: report(json.dumps({"status": text})),
+        }
     if not stream.isatty():
         return {"out": report}
     shown = []  # whether a status line is on screen

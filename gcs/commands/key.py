@@ -9,7 +9,7 @@ from pathlib import Path
 from core.signing import key_from_passphrase, new_key_file, write_key_file
 from gcs.commands.common import (
     EXIT_OK,
-    report,
+    result,
 )
 
 
@@ -46,5 +46,6 @@ def _key_new(args: argparse.Namespace) -> int:
         write_key_file(path, key, force=args.force)
     else:
         key = new_key_file(path, force=args.force)
-    report(f"wrote signing key {key.fingerprint} to {args.file} (mode 0600)")
+    result(args, f"wrote signing key {key.fingerprint} to {args.file} (mode 0600)",
+           fingerprint=key.fingerprint, file=args.file)  # fmt: skip
     return EXIT_OK

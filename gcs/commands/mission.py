@@ -15,7 +15,7 @@ from gcs.commands.common import (
     mission_file_parent,
     positive_float,
     read_checked,
-    report,
+    result,
     with_link,
 )
 from gcs.link import Link
@@ -93,12 +93,14 @@ def _mission_upload(args: argparse.Namespace) -> int:
     mission = read_checked(args)  # refused before anything is sent
     with linked(args) as link:
         count = upload_mission(link, mission, progress=Progress("uploading"))
-    report(f"uploaded {len(mission.items)} items ({count} on the wire)")
+    text = f"uploaded {len(mission.items)} items ({count} on the wire)"
     if mission.fence or mission.rally:
-        report(
-            f"not uploaded: the file's geofence ({len(mission.fence)} zones) and rally points "
+        text += (
+            f"\nnot uploaded: the file's geofence ({len(mission.fence)} zones) and rally points "
             f"({len(mission.rally)}); the ground station sends the mission only"
         )
+    skipped = {"fence_zones": len(mission.fence), "rally_points": len(mission.rally)}
+    result(args, text, items=len(mission.items), wire_items=count, not_uploaded=skipped)
     return EXIT_OK
 
 
@@ -106,15 +108,17 @@ def _mission_upload(args: argparse.Namespace) -> int:
 def _mission_download(link: Link, args: argparse.Namespace) -> int:
     mission = download_mission(link, progress=Progress("downloading"))
     if args.file is None:
-        print(format_mission(mission, args.format or "wpl"), end="")
+        fmt = "plan" if args.json else (args.format or "wpl")  # --json: the .plan JSON
+        print(format_mission(mission, fmt), end="")
     else:
         write_mission(mission, args.file, fmt=args.format)
-        report(f"downloaded {len(mission.items)} items to {args.file}")
+        result(args, f"downloaded {len(mission.items)} items to {args.file}",
+               items=len(mission.items), file=args.file)  # fmt: skip
     return EXIT_OK
 
 
 @with_link
 def _mission_clear(link: Link, args: argparse.Namespace) -> int:
     clear_mission(link)
-    report("mission cleared")
+    result(args, "mission cleared")
     return EXIT_OK

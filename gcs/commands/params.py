@@ -9,7 +9,7 @@ from pathlib import Path
 from gcs.commands.common import (
     EXIT_OK,
     finite,
-    report,
+    result,
     with_link,
 )
 from gcs.link import Link
@@ -85,14 +85,14 @@ def _param_list(link: Link, args: argparse.Namespace) -> int:
 @with_link
 def _param_get(link: Link, args: argparse.Namespace) -> int:
     value = param_get(link, vehicle_name(args.name))
-    print(f"{value.name} {value.text}")
+    result(args, f"{value.name} {value.text}", name=value.name, value=value.value)
     return EXIT_OK
 
 
 @with_link
 def _param_set(link: Link, args: argparse.Namespace) -> int:
     value = param_set(link, vehicle_name(args.name), args.value)
-    print(f"{value.name} {value.text}")
+    result(args, f"{value.name} {value.text}", name=value.name, value=value.value)
     return EXIT_OK
 
 
@@ -100,7 +100,7 @@ def _param_set(link: Link, args: argparse.Namespace) -> int:
 def _param_save(link: Link, args: argparse.Namespace) -> int:
     params = param_list(link)
     Path(args.file).write_text(format_param_file(params), encoding="utf-8")
-    report(f"saved {len(params)} parameters to {args.file}")
+    result(args, f"saved {len(params)} parameters to {args.file}", count=len(params))
     return EXIT_OK
 
 
@@ -111,5 +111,6 @@ def _param_load(args: argparse.Namespace) -> int:
 
 def _do_param_load(link: Link, values: dict[str, float], args: argparse.Namespace) -> int:
     changed = load_params(link, values)
-    report(f"set {changed} of {len(values)} parameters from {args.file}")
+    result(args, f"set {changed} of {len(values)} parameters from {args.file}",
+           changed=changed, count=len(values))  # fmt: skip
     return EXIT_OK

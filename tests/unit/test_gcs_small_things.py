@@ -4,6 +4,7 @@ lines otherwise), the fly status line redrawn in place, case-insensitive paramet
 from __future__ import annotations
 
 import io
+import json
 import subprocess
 import sys
 from importlib.metadata import version
@@ -65,3 +66,20 @@ def test_parameter_names_are_case_insensitive():
     assert vehicle_name("wpnav_speed") == "WPNAV_SPEED"
     with pytest.raises(ValueError, match="16 printable"):
         vehicle_name("a" * 17)
+
+
+def test_every_command_takes_json_and_errors_come_as_json_too(capsys):
+    from gcs import cli
+    from gcs.commands.common import EXIT_NO_VEHICLE
+
+    parser = cli.build_parser()
+    commands = (["arm"], ["takeoff", "10"], ["fly", "x.plan"], ["param", "get", "X"],
+                ["mission", "upload", "x.plan"], ["mission", "clear"],
+                ["key", "new", "k"])  # fmt: skip
+    for argv in commands:
+        assert parser.parse_args([*argv, "--json"]).json is True
+    code = cli.main(["--connect", "udpout:127.0.0.1:9", "--timeout", "0.3", "arm", "--json"])
+    assert code == EXIT_NO_VEHICLE
+    document = json.loads(capsys.readouterr().out)
+    assert document["ok"] is False and document["exit_code"] == EXIT_NO_VEHICLE
+    assert "no vehicle heartbeat" in document["error"]
