@@ -5,9 +5,11 @@ the first item that has a position (when there is no home). NAV items at latitud
 longitude 0 stay where the vehicle is; NAV_LAND ends on the ground (altitude above home
 0, whatever its altitude field says); NAV_RETURN_TO_LAUNCH flies back to the reference
 and lands; DO_CHANGE_SPEED (param2 > 0) sets the speed of the legs after it, -2 goes
-back to the planned speed. A leg's time is its straight-line 3-D length at the speed in
-force, plus the hold (NAV_WAYPOINT param1) or loiter time (NAV_LOITER_TIME param1) at
-its end. Horizontal distances and bearings are geodesics on WGS-84
+back to the planned speed. A leg's time is the longer of its horizontal length at the
+speed in force and its climb at `climb_m_s` (descent at `descent_m_s`), the companion's
+vertical limits, which act apart from the horizontal speed (a 30 m take-off is 15 s at
+2 m/s, not 6 s at a 5 m/s cruise), plus the hold (NAV_WAYPOINT param1) or loiter time
+(NAV_LOITER_TIME param1) at its end. Horizontal distances and bearings are geodesics on WGS-84
 (`core.geodesy.distance_bearing`); offsets are local NED about the reference
 (`core.geodesy.geodetic2ned`); each waypoint's UTM position is in its own zone
 (`core.utm.geodetic2utm`; None beyond UTM's -80..84 degrees). Altitudes above mean sea
@@ -117,9 +119,23 @@ def alt_above_home_m(item: MissionItem, reference: Reference) -> float:
     return item.alt_m
 
 
-def summarize(mission: Mission, *, speed_m_s: float, home: Home | None = None) -> MissionSummary:
-    if not (math.isfinite(speed_m_s) and speed_m_s > 0):
-        raise ValueError(f"speed_m_s must be a positive number, got {speed_m_s!r}")
+CLIMB_M_S = 2.0  # the companion's climb limit (PILOT_SPEED_UP, VerticalLimits.climb_mps)
+DESCENT_M_S = 1.0  # and its descent limit (VerticalLimits.descent_mps)
+
+
+def summarize(
+    mission: Mission,
+    *,
+    speed_m_s: float,
+    home: Home | None = None,
+    climb_m_s: float = CLIMB_M_S,
+    descent_m_s: float = DESCENT_M_S,
+) -> MissionSummary:
+    for name, value in (("speed_m_s", speed_m_s), ("climb_m_s", climb_m_s),
+                        ("descent_m_s", descent_m_s)):  # fmt: skip
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number, got {value!r}")
+    rates = (climb_m_s, descent_m_s)
     reference = reference_of(mission, home)
     rows: list[WaypointRow] = []
     legs: list[Leg] = []
@@ -172,7 +188,7 @@ def summarize(mission: Mission, *, speed_m_s: float, home: Home | None = None) -
             )
         )
         if position is not None:
-            legs.append(_leg(position, target, item.seq, speed, hold_s))
+            legs.append(_leg(position, target, item.seq, speed, hold_s, rates))
         position = (target[0], target[1], target[2], item.seq)
     total_distance_m = math.fsum(leg.distance_m for leg in legs)
     total_duration_s = math.fsum(leg.duration_s for leg in legs)
@@ -199,14 +215,16 @@ def _utm(lat_deg: float, lon_deg: float) -> dict:
     }
 
 
-def _leg(start, target, to_seq: int, speed_m_s: float, hold_s: float) -> Leg:
+def _leg(start, target, to_seq: int, speed_m_s: float, hold_s: float, rates) -> Leg:
     try:
         distance_m, bearing_deg = distance_bearing(start[0], start[1], target[0], target[1])
     except ValueError:
         # Vincenty does not converge for nearly antipodal points: half the Earth away.
         distance_m, bearing_deg = math.pi * 6371008.8, math.nan
     climb_m = target[2] - start[2]
-    duration_s = math.hypot(distance_m, climb_m) / speed_m_s + hold_s
+    climb_m_s, descent_m_s = rates
+    vertical_s = climb_m / climb_m_s if climb_m > 0 else -climb_m / descent_m_s
+    duration_s = max(distance_m / speed_m_s, vertical_s) + hold_s
     return Leg(
         from_seq=start[3],
         to_seq=to_seq,

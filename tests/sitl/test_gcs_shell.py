@@ -95,6 +95,18 @@ def _mission(tmp_path):
     return path
 
 
+def _arm(term: Terminal, timeout_s: float = 90.0) -> None:
+    """Arm, again while the vehicle refuses (its estimator converging), as a user would."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        term.send("arm\n")
+        m = term.expect(r"\n(armed|quad-gcs: vehicle refused: .*)")
+        if m[1] == "armed":
+            return
+        assert time.monotonic() < deadline, term.text[-3000:]
+        term.idle(2.0)
+
+
 def test_the_shell_flies_a_mission_with_no_gcs_failsafe(spawn, tmp_path):
     _mission(tmp_path)
     stack = spawn([sys.executable, "-m", "sitl.cli", "up", "--speed", "3", "--imu-hz",
@@ -116,8 +128,7 @@ def test_the_shell_flies_a_mission_with_no_gcs_failsafe(spawn, tmp_path):
         term.expect(r"shellmission\.waypoints")
         term.send("\n")
         term.expect(r"uploaded 3 items")
-        term.send("arm\n")
-        term.expect(r"\narmed")
+        _arm(term)
         term.send("takeoff 10\n")
         term.expect(r"taking off to 10 m")
         term.idle(IDLE_S)  # the keeper's heartbeat holds the failsafe off

@@ -370,7 +370,20 @@ def test_summary_time_includes_climb_and_hold():
     mission = read_mission(DATA / "with_header.csv")
     summary = summarize(mission, speed_m_s=2.0)
     leg = summary.legs[0]
-    assert leg.duration_s == pytest.approx(math.hypot(leg.distance_m, 5.0) / 2.0 + 3.0)
+    # horizontal and vertical limits act apart: the longer of the two, then the hold
+    assert leg.duration_s == pytest.approx(max(leg.distance_m / 2.0, 5.0 / 2.0) + 3.0)
+    slow_climb = summarize(mission, speed_m_s=2.0, climb_m_s=0.01).legs[0]
+    assert slow_climb.duration_s == pytest.approx(5.0 / 0.01 + 3.0)
+
+
+def test_a_take_off_is_timed_at_the_climb_rate_not_the_cruise_speed():
+    mission = read_mission(DATA.parent / "missions" / "qgc4_survey.plan")
+    takeoff = summarize(mission, speed_m_s=5.0).legs[0]
+    assert (takeoff.distance_m, takeoff.climb_m) == (pytest.approx(0.0, abs=1e-6), 30.0)
+    assert takeoff.duration_s == pytest.approx(30.0 / 2.0)  # not 30 m / 5 m/s
+    rtl = summarize(mission, speed_m_s=5.0).legs[-1]
+    assert rtl.climb_m == -30.0
+    assert rtl.duration_s == pytest.approx(max(rtl.distance_m / 5.0, 30.0 / 1.0))
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
