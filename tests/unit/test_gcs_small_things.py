@@ -3,10 +3,9 @@ lines otherwise), the fly status line redrawn in place, case-insensitive paramet
 
 from __future__ import annotations
 
+import importlib
 import io
 import json
-import subprocess
-import sys
 from importlib.metadata import version
 
 import pytest
@@ -21,11 +20,11 @@ from gcs.progress import Progress
     [("gcs.cli", "quad-gcs"), ("sim.cli", "quad-sim"), ("logs.cli", "quad-logs"),
      ("sitl.cli", "quad-sitl")],
 )  # fmt: skip
-def test_version_comes_from_the_package_metadata(module, prog):
-    done = subprocess.run([sys.executable, "-m", module, "--version"], capture_output=True,
-                          text=True, timeout=60)  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == f"{prog} {version('quadstack')}"
+def test_version_comes_from_the_package_metadata(module, prog, capsys):
+    with pytest.raises(SystemExit) as done:
+        importlib.import_module(module).main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.strip() == f"{prog} {version('quadstack')}"
 
 
 def test_progress_is_a_bar_on_a_terminal_and_a_few_lines_otherwise():
