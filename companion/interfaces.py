@@ -1,7 +1,7 @@
 """What the ground-station side of the companion sees of the autopilot.
 
 The ground-station server (`companion/gcs_server.py`) speaks MAVLink; the autopilot
-(`companion/autopilot.py`) flies. They meet here: the server reads `VehicleStatus`
+(`companion/autopilot/`) flies. They meet here: the server reads `VehicleStatus`
 snapshots (SI units; the server converts to MAVLink's scaled integers, once) and calls
 the `Autopilot` methods below; the autopilot queues `Event`s the server turns into
 STATUSTEXT and MISSION_ITEM_REACHED / MISSION_CURRENT messages.

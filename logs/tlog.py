@@ -49,7 +49,7 @@ MAV_AUTOPILOT_INVALID = 8
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
-# ArduCopter custom modes as the companion uses them (companion/autopilot.py MODE_NUMBER)
+# ArduCopter custom modes as the companion uses them (companion/autopilot/state.py MODE_NUMBER)
 ARDUCOPTER_MODES = {0: "standby", 3: "mission", 4: "guided", 5: "hold", 6: "return",
                     9: "land", 17: "hold"}  # fmt: skip
 SEVERITIES = ("emergency", "alert", "critical", "error", "warning", "notice", "info", "debug")
