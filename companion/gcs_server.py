@@ -42,7 +42,7 @@ from collections.abc import Callable, Sequence
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion import mav_ftp, mav_messages
-from companion.interfaces import Autopilot, CommandResult, VehicleStatus
+from companion.interfaces import Autopilot, CommandResult, VehicleStatus, refuse_non_finite
 from companion.mav_links import UdpLink, parse_endpoint
 from companion.mission_protocol import Client, MissionProtocol
 from companion.param_protocol import ParamProtocol
@@ -69,6 +69,15 @@ WARNING, INFO, DEBUG = (
     mavlink.MAV_SEVERITY_DEBUG,
 )
 STATUSTEXT_LEN = 50
+
+# The parameters (0-based) the server's own commands read; non-finite ones are refused.
+SERVER_USED = {
+    mavlink.MAV_CMD_GET_HOME_POSITION: (),
+    mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: (0,),
+    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: (0, 1),
+    mavlink.MAV_CMD_REQUEST_MESSAGE: (0,),
+    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: (),
+}
 
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT  # legacy MISSION_ITEM accepted
@@ -375,17 +384,25 @@ class GcsServer:
             _, result, follow_up, _ = last
             self._reply(client, _ack_message(msg.command, result, client))  # said once already
         else:
-            handler = self._server_commands.get(msg.command)
-            follow_up: list = []
-            if handler is not None:
-                result, follow_up = handler(params)
-            else:
-                result = self.autopilot.command(msg.command, params, frame=frame)
+            result, follow_up = self._run_command(msg.command, params, frame)
             self._last_command[sender] = (key, result, follow_up, self._now_s)
             self._ack(client, msg.command, result, _command_name(msg.command))
         if result.accepted:
             for answer in follow_up:
                 self._reply(client, answer)
+
+    def _run_command(self, command: int, params, frame: int) -> tuple[CommandResult, list]:
+        """The result of one command, whatever happens: every command gets one ACK."""
+        handler = self._server_commands.get(command)
+        try:
+            if handler is None:
+                return self.autopilot.command(command, params, frame=frame), []
+            refused = refuse_non_finite(_command_name(command), params, SERVER_USED[command])
+            return (refused, []) if refused is not None else handler(params)
+        except Exception as exc:  # noqa: BLE001 - answered FAILED, counted and kept
+            self.stats["handler_errors"] += 1
+            self.last_error = f"command {command}: {type(exc).__name__}: {exc}"
+            return CommandResult(FAILED, f"{_command_name(command)} failed: {exc}"), []
 
     def _ack(self, client: Client, command: int, result: CommandResult, name: str) -> None:
         self._reply(client, _ack_message(command, result, client))

@@ -13,6 +13,7 @@ numbers follow ArduCopter's (below).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -44,6 +45,17 @@ class CommandResult:
     @property
     def accepted(self) -> bool:
         return self.result == mavlink.MAV_RESULT_ACCEPTED
+
+
+def refuse_non_finite(name: str, params: tuple[float, ...], used: tuple[int, ...]):
+    """A DENIED `CommandResult` naming the first parameter of `used` (0-based indices
+    into the 7 of COMMAND_LONG) that is NaN or infinite, or None when all are finite.
+    No NaN ever stands for 0 or for a default (issue 17)."""
+    for i in used:
+        value = params[i] if i < len(params) else 0.0
+        if not math.isfinite(value):
+            return CommandResult(mavlink.MAV_RESULT_DENIED, f"{name} refused: param{i + 1} {value}")
+    return None
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,28 @@ from companion.autopilot.state import (
     FORCE_MAGIC,
     LANDED_ON_GROUND,
     NOTICE,
+    PARAMS,
     UNSUPPORTED,
 )
-from companion.interfaces import CommandResult
+from companion.interfaces import CommandResult, refuse_non_finite
+
+M = mavlink
+# The parameters (0-based) each handled command reads. A NaN or infinite one is refused
+# by name (DENIED); the others may be anything (MAVSDK sends NaN for "no change").
+USED_PARAMS: dict[int, tuple[int, ...]] = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: (0, 1),  # arm (0/1), force code
+    M.MAV_CMD_NAV_TAKEOFF: (6,),  # altitude above home
+    M.MAV_CMD_NAV_LAND: (),
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: (),
+    M.MAV_CMD_MISSION_START: (0,),  # first item
+    M.MAV_CMD_DO_SET_MODE: (1,),  # custom mode
+    M.MAV_CMD_DO_REPOSITION: (4, 5, 6),  # lat, lon, alt
+    M.MAV_CMD_DO_CHANGE_SPEED: (1,),  # speed
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: (0,),  # item
+    M.MAV_CMD_NAV_LOITER_UNLIM: (),
+    M.MAV_CMD_NAV_LOITER_TIME: (),
+}
+_NAMES = {c: M.enums["MAV_CMD"][c].name.removeprefix("MAV_CMD_") for c in USED_PARAMS}
 
 
 class Commands:
@@ -25,32 +44,44 @@ class Commands:
         self, command: int, params: tuple[float, ...], *, frame: int = mavlink.MAV_FRAME_GLOBAL
     ) -> CommandResult:
         p = tuple(params) + (0.0,) * (7 - len(params))
-        if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = round(p[1]) == FORCE_MAGIC
-            return self._cmd_arm(force) if p[0] >= 0.5 else self._cmd_disarm(force)
-        if command == mavlink.MAV_CMD_NAV_TAKEOFF:
+        if command not in USED_PARAMS:
+            return CommandResult(UNSUPPORTED, f"command {command} not supported")
+        name = _NAMES[command]
+        refused = refuse_non_finite(name, p, USED_PARAMS[command])
+        if refused is not None:
+            return refused
+        if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = p[1] == FORCE_MAGIC
+            if p[0] == 1:
+                return self._cmd_arm(force)
+            if p[0] == 0:
+                return self._cmd_disarm(force)
+            return CommandResult(DENIED, f"{name} refused: param1 must be 0 or 1, got {p[0]:g}")
+        if command == M.MAV_CMD_NAV_TAKEOFF:
             return self._cmd_takeoff(p[6])
-        if command == mavlink.MAV_CMD_NAV_LAND:
+        if command == M.MAV_CMD_NAV_LAND:
             return self._cmd_land()
-        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        if command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self._cmd_return()
-        if command == mavlink.MAV_CMD_MISSION_START:
+        if command == M.MAV_CMD_MISSION_START:
+            if p[0] != int(p[0]) or not 0 <= p[0] < max(1, len(self.items)):
+                return CommandResult(DENIED, f"{name} refused: no item {p[0]:g}")
             return self._cmd_mission_start(int(p[0]) if p[0] > 0 else None)
-        if command == mavlink.MAV_CMD_DO_SET_MODE:
-            return self.set_mode(round(p[1]))
-        if command == mavlink.MAV_CMD_DO_REPOSITION:  # p5 lat, p6 lon, p7 alt
+        if command == M.MAV_CMD_DO_SET_MODE:
+            if p[1] != int(p[1]):
+                return CommandResult(DENIED, f"{name} refused: mode {p[1]:g} is not a mode number")
+            return self.set_mode(int(p[1]))
+        if command == M.MAV_CMD_DO_REPOSITION:  # p5 lat, p6 lon, p7 alt
             return self._cmd_goto(p[4], p[5], p[6], frame)
-        if command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+        if command == M.MAV_CMD_DO_CHANGE_SPEED:
             if not 0.2 <= p[1] <= 15.0:
                 return CommandResult(DENIED, f"speed {p[1]} m/s outside 0.2..15")
             self.s.speed_mps = p[1]
             return CommandResult(ACCEPTED)
-        if command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
-            ok = self.set_current(int(p[0]))
+        if command == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            ok = p[0] == int(p[0]) and self.set_current(int(p[0]))
             return CommandResult(ACCEPTED if ok else DENIED, "" if ok else "no such item")
-        if command in (mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TIME):
-            return self._cmd_hold()
-        return CommandResult(UNSUPPORTED, f"command {command} not supported")
+        return self._cmd_hold()  # NAV_LOITER_UNLIM / NAV_LOITER_TIME as a command
 
     # -- commands ----------------------------------------------------------------------
     def ready_to_fly(self) -> str:
@@ -101,7 +132,10 @@ class Commands:
             return CommandResult(DENIED, "take-off refused: not armed")
         if self.s.landed_state != LANDED_ON_GROUND:
             return CommandResult(DENIED, "take-off refused: already flying")
-        alt = alt_m if math.isfinite(alt_m) and alt_m > 0 else self.p["TKOFF_ALT_M"]
+        floor_m = PARAMS["TKOFF_ALT_M"].min
+        if alt_m != 0 and alt_m < floor_m:
+            return CommandResult(DENIED, f"take-off altitude {alt_m:g} m is below {floor_m:g} m")
+        alt = alt_m if alt_m > 0 else self.p["TKOFF_ALT_M"]  # 0: the default altitude
         if alt > self.p["GF_ALT_MAX_M"]:
             return CommandResult(DENIED, f"take-off altitude {alt} m above the ceiling")
         self.s.takeoff_alt_m = alt
@@ -115,10 +149,10 @@ class Commands:
             return CommandResult(DENIED, "go-to refused: not flying")
         if not (math.isfinite(lat) and math.isfinite(lon)) or abs(lat) > 90 or abs(lon) > 180:
             return CommandResult(DENIED, f"go-to refused: bad position {lat}, {lon}")
+        if self.home is None:
+            return CommandResult(DENIED, "go-to refused: home not set")
         relative = frame in (3, 6)
         alt_msl = alt + self.home[2] if relative else alt
-        if not math.isfinite(alt):
-            alt_msl = self.home[2] - self.nav.pos_ned_m[2]
         n, e, d = (float(v) for v in geodetic2ned(lat, lon, alt_msl, *self.home))
         if math.hypot(n, e) > self.p["GF_RADIUS_M"] or -d > self.p["GF_ALT_MAX_M"]:
             return CommandResult(DENIED, "go-to refused: outside the geofence")
