@@ -87,33 +87,48 @@ def check_items(
     limits: MissionLimits,
     home: tuple[float, float, float] | None,
 ) -> tuple[int, str]:
-    """(MAV_MISSION_RESULT, reason) for a whole mission against the vehicle's limits."""
+    """(MAV_MISSION_RESULT, reason) for a whole mission against the vehicle's limits.
+
+    Every item with an altitude is held against the floor and the ceiling with its real
+    height above home, also one at lat/lon 0 (flown where the vehicle is, at that
+    altitude); the horizontal checks need a position. A NAV_LAND's altitude is not flown
+    (it descends to the ground) and meets no floor. Item 0 taken as home must be this
+    vehicle's home: within the geofence radius of it."""
     if len(items) > limits.max_items:
         return mavlink.MAV_MISSION_NO_SPACE, f"{len(items)} items, the limit is {limits.max_items}"
     if [it.seq for it in items] != list(range(len(items))):
         return mavlink.MAV_MISSION_INVALID_SEQUENCE, "items are not numbered 0..n-1 in order"
     skip = home_item(items)
+    if skip is not None and home is not None:
+        dist, _ = distance_bearing(home[0], home[1], skip.lat_deg, skip.lon_deg)
+        if dist > limits.fence_radius_m:
+            return mavlink.MAV_MISSION_INVALID_PARAM5_X, (
+                f"item 0 (home) is {dist:.0f} m from the vehicle's home, beyond the "
+                f"geofence radius of {limits.fence_radius_m:.0f} m"
+            )
     for it in items:
-        if it is skip or not it.has_position or it.at_current_position:
+        if it is skip or not it.has_position:
             continue
-        if home is not None:
-            rel_alt = it.alt_m if it.relative_alt else it.alt_m - home[2]
-            if rel_alt > limits.ceiling_m:
-                return mavlink.MAV_MISSION_INVALID_PARAM7, (
-                    f"item {it.seq}: altitude {rel_alt:.1f} m above home is over the "
-                    f"ceiling of {limits.ceiling_m:.0f} m"
-                )
+        if not it.relative_alt and home is None:
+            continue  # an absolute altitude needs home; checked when home is known
+        rel_alt = it.alt_m if it.relative_alt else it.alt_m - home[2]
+        if rel_alt > limits.ceiling_m:
+            return mavlink.MAV_MISSION_INVALID_PARAM7, (
+                f"item {it.seq}: altitude {rel_alt:.1f} m above home is over the "
+                f"ceiling of {limits.ceiling_m:.0f} m"
+            )
+        if it.command != NAV_LAND and rel_alt < limits.floor_m:
+            return mavlink.MAV_MISSION_INVALID_PARAM7, (
+                f"item {it.seq}: altitude {rel_alt:.1f} m above home is under the "
+                f"floor of {limits.floor_m:.0f} m"
+            )
+        if home is not None and not it.at_current_position:
             dist, _ = distance_bearing(home[0], home[1], it.lat_deg, it.lon_deg)
             if dist > limits.fence_radius_m:
                 return mavlink.MAV_MISSION_INVALID_PARAM5_X, (
                     f"item {it.seq}: {dist:.0f} m from home is beyond the geofence radius "
                     f"of {limits.fence_radius_m:.0f} m"
                 )
-        elif it.relative_alt and it.alt_m > limits.ceiling_m:
-            return mavlink.MAV_MISSION_INVALID_PARAM7, (
-                f"item {it.seq}: altitude {it.alt_m:.1f} m is over the ceiling "
-                f"of {limits.ceiling_m:.0f} m"
-            )
     return mavlink.MAV_MISSION_ACCEPTED, ""
 
 
