@@ -194,7 +194,7 @@ class GcsServer:
         self._last_home: tuple[float, float, float] | None = None
         self._quiet_said: dict[str, float] = {}
         # per sender: (command, params, frame), result, follow-up, wall time
-        self._last_command: dict[tuple[int, int], tuple] = {}
+        self._last_command: dict[tuple, tuple] = {}
         self._statustext_id = 0
         self._now_s = 0.0
         self.mission = MissionProtocol(
@@ -370,7 +370,7 @@ class GcsServer:
         # parameters from the same sender, soon after) means our ACK was lost: answer it
         # again instead of running the command twice. A take-off acted on twice would be
         # refused the second time ("already flying"), and the sender would believe it.
-        sender = (client.system, client.component)
+        sender = client.key
         key = (msg.command, tuple(None if v != v else v for v in params), frame)  # NaN == NaN
         last = self._last_command.get(sender)
         confirmation = getattr(msg, "confirmation", 0)

@@ -86,7 +86,7 @@ class UdpLink:
         component_id: int,
         stats: Counter,
         peer_timeout_s: float = 10.0,
-        max_peers: int = 8,
+        max_peers: int = 64,  # at least 16 ground stations each hear everything (issue 17)
         max_datagrams_per_read: int = 1000,
         signing: LinkSigning | None = None,
     ) -> None:

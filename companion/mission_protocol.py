@@ -9,8 +9,9 @@ installs it atomically -> MISSION_ACK with its result. Each item is built with
 MAV_MISSION_* code naming the field and a STATUSTEXT with the reason, and the old
 mission stays. A request not answered within `timeout_s` is sent again, `retries` times,
 then the upload is cancelled (MISSION_ACK OPERATION_CANCELLED). An item with a later seq
-than expected is answered by asking again for the expected one; an earlier seq (a
-duplicate crossing our request) is ignored. MISSION_COUNT 0 clears the mission.
+than expected is answered by asking again for the expected one, and counts as a retry:
+past `retries` of them the upload ends with MISSION_ACK INVALID_SEQUENCE; an earlier seq
+(a duplicate crossing our request) is ignored. MISSION_COUNT 0 clears the mission.
 
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT; each MISSION_REQUEST_INT / MISSION_REQUEST
 is answered with MISSION_ITEM_INT / MISSION_ITEM from a snapshot taken at the
@@ -22,8 +23,11 @@ FENCE or RALLY upload (count 0, which QGroundControl and MAVSDK may send) and a 
 them are accepted; a download of them answers count 0; a non-empty upload is answered
 MISSION_ACK UNSUPPORTED with a STATUSTEXT. MISSION_CLEAR_ALL of type ALL clears the mission.
 
-One upload at a time: MISSION_COUNT from another client during an upload is answered
-DENIED; a new MISSION_COUNT from the same client restarts its upload.
+One upload at a time: MISSION_COUNT from another peer during an upload is answered
+DENIED; a new MISSION_COUNT from the same peer restarts its upload. A peer is its address
+and MAVLink ids (`Client.key`), so ground stations sharing ids are kept apart. Since every
+request and every wrong item counts towards `retries`, an upload that makes no progress
+ends within `timeout_s * (retries + 1)`: no peer blocks another for longer.
 """
 
 from __future__ import annotations
@@ -60,8 +64,10 @@ class Client:
     component: int
 
     @property
-    def key(self) -> tuple[int, int]:
-        return (self.system, self.component)
+    def key(self) -> tuple:
+        """One peer: its address on its link and its MAVLink ids. Two ground stations
+        that share the usual ids (255/190) are still two peers (issue 17)."""
+        return (id(self.link), self.address, self.system, self.component)
 
 
 @dataclass(kw_only=True)
@@ -80,7 +86,7 @@ class _Upload:
 
 @dataclass(kw_only=True)
 class _Finished:
-    key: tuple[int, int]
+    key: tuple
     last_seq: int
     result: int
     until_s: float
@@ -125,7 +131,7 @@ class MissionProtocol:
         self.max_items = max_items
         self.upload: _Upload | None = None
         self._finished: _Finished | None = None
-        self._downloads: dict[tuple[int, int], _Download] = {}
+        self._downloads: dict[tuple, _Download] = {}
         self._handlers = {
             mavlink.MAVLINK_MSG_ID_MISSION_COUNT: self._on_count,
             mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_item,
@@ -238,6 +244,16 @@ class MissionProtocol:
             return
         if msg.seq > up.expected:
             self.stats["mission_out_of_order"] += 1
+            up.tries += 1  # a wrong item counts as a retry: the upload cannot loop forever
+            if up.tries > self.retries:
+                self.upload = None
+                self._refuse(
+                    client,
+                    mavlink.MAV_MISSION_INVALID_SEQUENCE,
+                    f"Mission upload cancelled: item {msg.seq} sent {up.tries} times "
+                    f"instead of {up.expected}",
+                )
+                return
             self._request(up, now_s)
             return
         item, result, reason = make_item(**mav_wire.item_fields(msg))

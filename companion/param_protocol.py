@@ -45,7 +45,7 @@ class ParamProtocol:
         self.stats = stats
         self.rate_hz = rate_hz
         self.burst = burst
-        self._streams: dict[tuple[int, int], tuple[Client, int]] = {}  # next index per client
+        self._streams: dict[tuple, tuple[Client, int]] = {}  # next index per peer (Client.key)
         self._tokens = float(burst)
         self._last_s: float | None = None
         self._handlers = {
