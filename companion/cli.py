@@ -92,6 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
         "by default only the control steps are answered, the control period announced to "
         "the simulator, which streams the samples between (the same flight, fewer round trips)",
     )
+    p.add_argument(
+        "--param-encoding",
+        choices=("cast", "bytewise"),
+        default="cast",
+        help="how integer parameters travel, declared in AUTOPILOT_VERSION: cast (ArduPilot's, "
+        "the integer's float; default) or bytewise (PX4's, the integer's bytes)",
+    )
     add_zenoh_arguments(p, publishes="internal telemetry")
     p.add_argument(
         "--mission",
@@ -164,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         signing_key=signing_key,
         unsigned_urls=tuple(args.unsigned_link),
         lockstep_per_sample=args.lockstep_per_sample,
+        param_encoding=args.param_encoding,
     )
     try:
         if not args.no_zenoh:

@@ -48,6 +48,7 @@ from companion.mission_protocol import Client, MissionProtocol
 from companion.param_protocol import ParamProtocol
 from companion.params import ParamStore
 from core import mavlink as mav_wire
+from core.mavlink import PARAM_BYTEWISE, PARAM_CAST
 from core.signing import LinkSigning, is_signed
 
 # MAV_RESULT
@@ -81,11 +82,14 @@ SERVER_USED = {
 
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT  # legacy MISSION_ITEM accepted
-    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )  # no SET_ATTITUDE_TARGET, SET_POSITION_TARGET_*, FENCE, RALLY, FTP, TERRAIN
+PARAM_ENCODE_BITS = {
+    PARAM_CAST: mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST,  # ArduPilot
+    PARAM_BYTEWISE: mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,  # PX4
+}
 
 M = mavlink
 DEFAULT_RATES_HZ = {
@@ -151,6 +155,7 @@ class GcsServer:
         rates_hz: dict[int, float] | None = None,
         flight_sw_version: tuple[int, int, int] = (0, 1, 0),
         signing: Sequence[LinkSigning | None] | None = None,
+        param_encoding: str = PARAM_CAST,
     ) -> None:
         if not endpoints:
             raise ValueError("at least one ground-station endpoint is needed, got []")
@@ -214,6 +219,7 @@ class GcsServer:
             say=self.say,
             stats=self.stats,
             rate_hz=param_rate_hz,
+            encoding=param_encoding,
         )
         self._server_commands = {
             mavlink.MAV_CMD_GET_HOME_POSITION: self._cmd_get_home,
@@ -467,8 +473,9 @@ class GcsServer:
         major, minor, patch = self.flight_sw_version
         version = (major << 24) | (minor << 16) | (patch << 8)  # type 0: development
         zeros = [0] * 8
+        capabilities = CAPABILITIES | PARAM_ENCODE_BITS[self.params.encoding]
         return M.MAVLink_autopilot_version_message(
-            CAPABILITIES, version, 0, 0, 0, zeros, zeros, zeros, 0, 0, self.system_id
+            capabilities, version, 0, 0, 0, zeros, zeros, zeros, 0, 0, self.system_id
         )
 
     # -- events ----------------------------------------------------------------------

@@ -1,9 +1,14 @@
 """The vehicle side of the MAVLink parameter protocol over a `ParamStore`.
 
-Every parameter is REAL32 on the wire (MAV_PARAM_TYPE_REAL32), indexed in registration
-order. PARAM_REQUEST_LIST streams every PARAM_VALUE (with index and count) to the client
-that asked, paced by a token bucket (`rate_hz`, bursts of `burst`) so a UDP burst is not
-lost; a new request restarts that client's stream. PARAM_REQUEST_READ answers by index
+A real parameter is REAL32 on the wire, an integer one (`ParamSpec.integer`) INT32, in
+the encoding the vehicle declares in AUTOPILOT_VERSION (`encoding`: ArduPilot's "cast",
+the integer's float, or PX4's "bytewise", its bytes; `core.mavlink.param_to_wire`); a
+PARAM_SET is decoded by its own param_type in that encoding, and an integer parameter
+takes only a whole number (a bytewise 2 read as a cast float, 2.8e-45, is refused).
+Parameters are indexed in registration order. PARAM_REQUEST_LIST streams every
+PARAM_VALUE (with index and count) to the peer that asked, paced by a token bucket
+(`rate_hz`, bursts of `burst`) so a UDP burst is not lost; a new request restarts that
+peer's stream. PARAM_REQUEST_READ answers by index
 (param_index >= 0) or by name (-1); an unknown one is not answered (ArduPilot's
 behaviour) and is counted. PARAM_SET sets within bounds and answers the new
 PARAM_VALUE to every ground station; a value out of bounds, not a whole number where
@@ -20,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.mission_protocol import Client
 from companion.params import ParamError, ParamStore
+from core.mavlink import PARAM_CAST, PARAM_ENCODINGS, param_from_wire, param_to_wire
 
 
 class ParamProtocol:
@@ -33,12 +39,16 @@ class ParamProtocol:
         stats: Counter,
         rate_hz: float = 400.0,
         burst: int = 20,
+        encoding: str = PARAM_CAST,
     ) -> None:
+        if encoding not in PARAM_ENCODINGS:
+            raise ValueError(f"param encoding must be one of {PARAM_ENCODINGS}, got {encoding!r}")
         if not rate_hz > 0 or burst < 1:
             raise ValueError(
                 f"param rate_hz must be > 0 and burst >= 1, got {rate_hz!r}, {burst!r}"
             )
         self.store = store
+        self.encoding = encoding
         self._send = send
         self._broadcast = broadcast
         self._say = say
@@ -86,13 +96,15 @@ class ParamProtocol:
 
     def value_message(self, index: int) -> mavlink.MAVLink_message:
         name = self.store.name_at(index)
+        kind = self.param_type(name)
+        value = param_to_wire(self.store[name], kind, self.encoding)
         return mavlink.MAVLink_param_value_message(
-            name.encode("ascii"),
-            self.store[name],
-            mavlink.MAV_PARAM_TYPE_REAL32,
-            len(self.store),
-            index,
+            name.encode("ascii"), value, kind, len(self.store), index
         )
+
+    def param_type(self, name: str) -> int:
+        integer = self.store.spec(name).integer
+        return mavlink.MAV_PARAM_TYPE_INT32 if integer else mavlink.MAV_PARAM_TYPE_REAL32
 
     # -- handlers ------------------------------------------------------------------
     def _on_request_list(self, msg, client: Client, now_s: float) -> None:
@@ -119,7 +131,7 @@ class ParamProtocol:
             self._say(f"Param {name!r} unknown: not set", mavlink.MAV_SEVERITY_WARNING)
             return
         try:
-            self.store.set(name, msg.param_value)
+            self.store.set(name, param_from_wire(msg.param_value, msg.param_type, self.encoding))
         except ParamError as exc:
             self.stats["params_rejected"] += 1
             self._send(client, self.value_message(self.store.index_of(name)))

@@ -52,6 +52,7 @@ class ServiceConfig:
     signing_key: SigningKey | None = None  # sign the ground-station links (docs/SIGNING.md)
     unsigned_urls: tuple[str, ...] = ()  # ... except these of gcs_urls
     lockstep_per_sample: bool = False  # answer every sample, not only the control steps
+    param_encoding: str = "cast"  # integer parameters: "cast" (ArduPilot) or "bytewise" (PX4)
 
 
 class CompanionService:
@@ -84,6 +85,7 @@ class CompanionService:
             system_id=config.system_id,
             max_mission_items=lambda: int(self.autopilot.p["MIS_MAX_ITEMS"]),
             signing=self.signing,
+            param_encoding=config.param_encoding,
         )
         self.signing_report = RejectionReport(
             {url: s for url, s in zip(config.gcs_urls, self.signing, strict=True) if s}

@@ -13,6 +13,7 @@ an unknown current or charge, INT32_MAX for "x/y not set".
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -349,3 +350,48 @@ def battery(msg) -> Battery:
         current_a=None if msg.current_battery == -1 else msg.current_battery / 100.0,
         remaining_pct=None if msg.battery_remaining == -1 else msg.battery_remaining,
     )
+
+
+# -- parameter values ----------------------------------------------------------------
+# PARAM_VALUE / PARAM_SET carry every value in a float field. An integer parameter is
+# either the float of the integer (ArduPilot: MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+# or the integer's bytes in the float's four (PX4: ..._PARAM_ENCODE_BYTEWISE); the vehicle
+# says which in AUTOPILOT_VERSION.capabilities (mavlink.io, services/parameter).
+PARAM_CAST, PARAM_BYTEWISE = "cast", "bytewise"
+PARAM_ENCODINGS = (PARAM_CAST, PARAM_BYTEWISE)
+_INT_FORMATS = {  # MAV_PARAM_TYPE -> struct format of the integer in the low bytes
+    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
+    mavlink.MAV_PARAM_TYPE_INT8: "<b",
+    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h",
+    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+    mavlink.MAV_PARAM_TYPE_INT32: "<i",
+}
+PARAM_INTEGER_TYPES = frozenset(_INT_FORMATS)
+
+
+def param_encoding(capabilities: int) -> str:
+    """The encoding a vehicle declares; neither bit: ArduPilot's cast (the older rule)."""
+    if capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE and not (
+        capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    ):
+        return PARAM_BYTEWISE
+    return PARAM_CAST
+
+
+def param_to_wire(value: float, param_type: int, encoding: str) -> float:
+    """The float field that carries `value` of `param_type`."""
+    fmt = _INT_FORMATS.get(param_type)
+    if fmt is None or encoding == PARAM_CAST:
+        return float(value)
+    data = struct.pack(fmt, int(value)).ljust(4, b"\0")
+    return struct.unpack("<f", data)[0]
+
+
+def param_from_wire(raw: float, param_type: int, encoding: str) -> float:
+    """The value a float field of `param_type` carries (an integer type: a whole number)."""
+    fmt = _INT_FORMATS.get(param_type)
+    if fmt is None or encoding == PARAM_CAST:
+        return float(raw)
+    data = struct.pack("<f", raw)
+    return float(struct.unpack(fmt, data[: struct.calcsize(fmt)])[0])

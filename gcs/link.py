@@ -241,6 +241,7 @@ class Link:
             )
             attach(self.mav, self.signing)
         self.vehicle_signs = False  # a frame with a signature block was heard
+        self.param_encoding: str | None = None  # "cast"/"bytewise", see gcs.params
         self.vehicle: Vehicle | None = None
         self.latest: dict[str, object] = {}
         self.listeners: list[Callable[[object], None]] = []

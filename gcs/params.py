@@ -5,8 +5,11 @@ still missing after a quiet `param_timeout_s` are asked for one by one with
 PARAM_REQUEST_READ, at most `param_tries` rounds. Get: PARAM_REQUEST_READ by name,
 `param_tries` tries. Set: PARAM_SET with the parameter's own type, confirmed by the
 PARAM_VALUE the vehicle sends back, `param_tries` tries; a vehicle that answers with
-another value has refused. Values travel as floats with ArduPilot's encoding (an integer
-parameter's value is the float of the integer), which the companion uses.
+another value has refused. Integer parameters (MAV_PARAM_TYPE_INT*) travel in the encoding
+the vehicle declares in AUTOPILOT_VERSION (asked for once per link): ArduPilot's cast (the
+float of the integer, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST) or PX4's bytewise (the
+integer's bytes, ..._PARAM_ENCODE_BYTEWISE); a vehicle that declares neither, or does not
+answer, is taken to cast (ArduPilot's rule, and this companion's default).
 
 Files: one `NAME VALUE` a line (MAVProxy's format; `NAME,VALUE` as Mission Planner
 writes is read too), `#` comments.
@@ -22,19 +25,17 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from core.errors import LinkTimeout, VehicleRefused
+from core.mavlink import (
+    PARAM_CAST,
+    PARAM_INTEGER_TYPES,
+    param_encoding,
+    param_from_wire,
+    param_to_wire,
+)
 from core.mission.formats.numbers import format_number
 from gcs.link import Link
 
-_INTEGER_TYPES = frozenset(
-    {
-        mavlink2.MAV_PARAM_TYPE_UINT8,
-        mavlink2.MAV_PARAM_TYPE_INT8,
-        mavlink2.MAV_PARAM_TYPE_UINT16,
-        mavlink2.MAV_PARAM_TYPE_INT16,
-        mavlink2.MAV_PARAM_TYPE_UINT32,
-        mavlink2.MAV_PARAM_TYPE_INT32,
-    }
-)
+_INTEGER_TYPES = PARAM_INTEGER_TYPES
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,11 +67,25 @@ def _as_float32(value: float) -> float:
     return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
-def _param_value(msg) -> ParamValue:
-    return ParamValue(name=msg.param_id, value=float(msg.param_value), param_type=msg.param_type)
+def vehicle_param_encoding(link: Link) -> str:
+    """ "cast" or "bytewise", from the vehicle's AUTOPILOT_VERSION (asked once per link)."""
+    if link.param_encoding is None:
+        sysid, compid = link.target
+        link.mav.command_long_send(sysid, compid, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0,
+                                   mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0,
+                                   0)  # fmt: skip
+        msg = link.wait_for({"AUTOPILOT_VERSION"}, link.timing.param_timeout_s)
+        link.param_encoding = param_encoding(msg.capabilities) if msg else PARAM_CAST
+    return link.param_encoding
+
+
+def _param_value(msg, encoding: str) -> ParamValue:
+    value = param_from_wire(float(msg.param_value), msg.param_type, encoding)
+    return ParamValue(name=msg.param_id, value=value, param_type=msg.param_type)
 
 
 def param_list(link: Link) -> dict[str, ParamValue]:
+    encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
     values: dict[int, ParamValue] = {}
@@ -87,7 +102,7 @@ def param_list(link: Link) -> dict[str, ParamValue]:
                 break
             count = msg.param_count
             if 0 <= msg.param_index < count:
-                values[msg.param_index] = _param_value(msg)
+                values[msg.param_index] = _param_value(msg, encoding)
             if len(values) == count:
                 return {p.name: p for p in sorted(values.values(), key=lambda p: p.name)}
     if count is None:
@@ -102,13 +117,14 @@ def param_list(link: Link) -> dict[str, ParamValue]:
 
 def param_get(link: Link, name: str) -> ParamValue:
     check_name(name)
+    encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
     for _ in range(timing.param_tries):
         link.mav.param_request_read_send(sysid, compid, name.encode("ascii"), -1)
         msg = link.wait_for({"PARAM_VALUE"}, timing.param_timeout_s, lambda m: m.param_id == name)
         if msg is not None:
-            return _param_value(msg)
+            return _param_value(msg, encoding)
     raise VehicleRefused(
         f"no parameter {name!r}: no PARAM_VALUE after {timing.param_tries} requests of "
         f"{timing.param_timeout_s:g} s"
@@ -125,15 +141,17 @@ def param_set(
     current = current if current is not None else param_get(link, name)
     if current.param_type in _INTEGER_TYPES and not float(value).is_integer():
         raise ValueError(f"{name} is an integer parameter; {value!r} is not an integer")
+    encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
     wanted = _as_float32(value)
+    raw = param_to_wire(value, current.param_type, encoding)
     for _ in range(timing.param_tries):
-        link.mav.param_set_send(sysid, compid, name.encode("ascii"), value, current.param_type)
+        link.mav.param_set_send(sysid, compid, name.encode("ascii"), raw, current.param_type)
         msg = link.wait_for({"PARAM_VALUE"}, timing.param_timeout_s, lambda m: m.param_id == name)
         if msg is None:
             continue
-        confirmed = _param_value(msg)
+        confirmed = _param_value(msg, encoding)
         if _as_float32(confirmed.value) != wanted:
             raise VehicleRefused(
                 f"{name}: asked for {format_number(value)}, the vehicle kept {confirmed.text}"

@@ -68,6 +68,7 @@ class FakeVehicle:
         climb_m_s: float = 20.0,
         telemetry_hz: float = 20.0,
         silent: bool = False,
+        param_encoding: str = "cast",
     ) -> None:
         self.conn = open_mavlink2(device, baud=115200, source_system=sysid, source_component=1)
         self.autopilot = autopilot
@@ -87,6 +88,8 @@ class FakeVehicle:
         self.climb_m_s = climb_m_s
         self.telemetry_dt_s = 1.0 / telemetry_hz
         self.silent = silent
+        # declared in AUTOPILOT_VERSION; the stored values are the raw wire floats
+        self.param_encoding = param_encoding
         self.log = Log()
         self.mission: list[Stored] = []
         self.armed = False
@@ -298,6 +301,12 @@ class FakeVehicle:
         if msg.command in self.in_progress:
             self._ack(msg.command, mavlink2.MAV_RESULT_IN_PROGRESS)
         self._ack(msg.command, self._execute(msg.command, params))
+        if msg.command == mavlink2.MAV_CMD_REQUEST_MESSAGE and params[0] == 148:
+            bit = (mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                   if self.param_encoding == "bytewise"
+                   else mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)  # fmt: skip
+            self.conn.mav.autopilot_version_send(bit, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                 0, 0, 0)  # fmt: skip
 
     def _execute(self, command: int, params: tuple) -> int:
         accepted = mavlink2.MAV_RESULT_ACCEPTED

@@ -39,6 +39,7 @@ from companion.autopilot.state import (
     FAILED,
     FORCE_MAGIC,
     INFO,
+    INTEGER_PARAMS,
     LANDED_IN_AIR,
     LANDED_LANDING,
     LANDED_ON_GROUND,
@@ -61,7 +62,8 @@ from companion.interfaces import Event, VehicleStatus
 from core.mission.plan import MissionItem
 
 __all__ = [
-    "ACCEPTED", "CRITICAL", "DENIED", "FAILED", "FORCE_MAGIC", "INFO", "LANDED_IN_AIR",
+    "ACCEPTED", "CRITICAL", "DENIED", "FAILED", "FORCE_MAGIC", "INFO", "INTEGER_PARAMS",
+    "LANDED_IN_AIR",
     "LANDED_LANDING", "LANDED_ON_GROUND", "LANDED_TAKEOFF", "MODE_NUMBER", "NOTICE", "PARAMS",
     "STATE_ACTIVE", "STATE_CRITICAL", "STATE_STANDBY", "TEMPORARILY_REJECTED", "UNSUPPORTED",
     "WARNING", "FlightAutopilot", "NavState", "Target",

@@ -50,29 +50,29 @@ MODE_NUMBER = {
 PARAMS: dict[str, ParamSpec] = {
     spec.name: spec
     for spec in (
-        ParamSpec(name="FS_GCS_ACTION", default=1, min=0, max=3,
+        ParamSpec(name="FS_GCS_ACTION", default=1, min=0, max=3, integer=True,
                   description="GCS link loss: 0 continue, 1 return, 2 hold, 3 land"),
         ParamSpec(name="FS_GCS_TIMEOUT", default=5.0, min=1.0, max=120.0,
                   description="GCS heartbeat silence before the failsafe, s (wall)"),
-        ParamSpec(name="FS_GPS_ENABLE", default=1, min=0, max=1,
+        ParamSpec(name="FS_GPS_ENABLE", default=1, min=0, max=1, integer=True,
                   description="GPS loss: hold on dead reckoning, land when invalid"),
-        ParamSpec(name="FS_EST_ENABLE", default=1, min=0, max=1,
+        ParamSpec(name="FS_EST_ENABLE", default=1, min=0, max=1, integer=True,
                   description="estimator divergence: land"),
-        ParamSpec(name="GF_ENABLE", default=1, min=0, max=1,
+        ParamSpec(name="GF_ENABLE", default=1, min=0, max=1, integer=True,
                   description="geofence: return when outside"),
         ParamSpec(name="GF_RADIUS_M", default=DEFAULT_LIMITS.fence_radius_m, min=10.0, max=50000.0,
                   description="geofence radius about home, m"),
         ParamSpec(name="GF_ALT_MAX_M", default=DEFAULT_LIMITS.ceiling_m, min=2.0, max=1000.0,
                   description="geofence ceiling above home, m"),
-        ParamSpec(name="BATT_LOW_PCT", default=20, min=0, max=100,
+        ParamSpec(name="BATT_LOW_PCT", default=20, min=0, max=100, integer=True,
                   description="battery percentage for return"),
-        ParamSpec(name="BATT_CRIT_PCT", default=10, min=0, max=100,
+        ParamSpec(name="BATT_CRIT_PCT", default=10, min=0, max=100, integer=True,
                   description="battery percentage for land"),
         ParamSpec(name="WPNAV_SPEED", default=5.0, min=0.5, max=15.0,
                   description="default horizontal speed, m/s"),
         ParamSpec(name="WPNAV_RADIUS", default=1.0, min=0.2, max=50.0,
                   description="default acceptance radius, m"),
-        ParamSpec(name="WPNAV_YAW_MODE", default=0, min=0, max=1,
+        ParamSpec(name="WPNAV_YAW_MODE", default=0, min=0, max=1, integer=True,
                   description="yaw: 0 hold, 1 face the direction of travel"),
         ParamSpec(name="PILOT_SPEED_UP", default=2.0, min=0.2, max=5.0,
                   description="climb rate, m/s"),
@@ -85,7 +85,7 @@ PARAMS: dict[str, ParamSpec] = {
         ParamSpec(name="DISARM_DELAY", default=10.0, min=0.0, max=60.0,
                   description="auto-disarm after landing or idle on ground, s"),
         ParamSpec(name="MIS_MAX_ITEMS", default=DEFAULT_LIMITS.max_items, min=1, max=2000,
-                  description="most mission items accepted"),
+                  integer=True, description="most mission items accepted"),
         ParamSpec(name="COMPASS_OFS_X", default=0.0, min=-2.0, max=2.0,
                   description="magnetometer hard-iron offset x, gauss"),
         ParamSpec(name="COMPASS_OFS_Y", default=0.0, min=-2.0, max=2.0,
@@ -94,6 +94,8 @@ PARAMS: dict[str, ParamSpec] = {
                   description="magnetometer hard-iron offset z, gauss"),
     )
 }  # fmt: skip
+# Whole numbers only (a choice, a switch, a percentage, a count): INT32 on the wire.
+INTEGER_PARAMS = frozenset(name for name, spec in PARAMS.items() if spec.integer)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -144,7 +144,7 @@ def test_request_message_sends_autopilot_version_after_the_ack(rig):
     ]
     assert order[-2:] == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
     caps = version.capabilities
-    assert caps == CAPABILITIES
+    assert caps == CAPABILITIES | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST  # ArduPilot
     assert caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert caps & M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     assert caps & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2

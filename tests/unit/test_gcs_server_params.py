@@ -163,7 +163,10 @@ def test_request_list_streams_every_value_with_index_and_count_paced(rig):
         gs.pump()
     values = [m for m in gs.received if m.get_type() == "PARAM_VALUE"]
     assert [m.param_index for m in values] == list(range(43))
-    assert {m.param_count for m in values} == {43} and {m.param_type for m in values} == {9}
+    assert {m.param_count for m in values} == {43}
+    # an integer parameter is INT32 on the wire (issue 17), the others REAL32
+    types = {m.param_id: m.param_type for m in values}
+    assert types.pop("EST_INDEX") == 6 and set(types.values()) == {9}
     assert values[1].param_id == "WPNAV_SPEED" and values[1].param_value == 5.0
     assert values[42].param_id == "EXTRA_39" and values[42].param_value == 39.0
 
