@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.attitude.settings import DEFAULT_ESTIMATOR
 from companion.autopilot import PARAMS, FlightAutopilot
+from companion.health import sensor_health
 from companion.interfaces import CUSTOM_MODES, VehicleStatus
 from companion.pipeline import Pipeline, PipelineConfig
 from companion.vehicle_link import VehicleLink
@@ -26,10 +27,6 @@ from core.signing import LinkSigning, RejectionReport, SigningKey
 if TYPE_CHECKING:
     from companion.telemetry import ZenohTelemetry
 
-# MAV_SYS_STATUS_SENSOR bits
-GYRO, ACCEL, MAG, BARO, GPS = 0x1, 0x2, 0x4, 0x8, 0x20
-AHRS, GEOFENCE, PREARM = 0x200000, 0x100000, 0x10000000
-PRESENT = GYRO | ACCEL | MAG | BARO | GPS | AHRS | PREARM
 # The ground-station work (its status built, streams, protocol timeouts) runs at the
 # fastest stream rate allowed (gcs_server.MAX_RATE_HZ, 50 Hz), not faster: the status
 # is built from scratch at every tick (a lat/lon conversion among it).
@@ -141,22 +138,13 @@ class CompanionService:
         else:
             lat = lon = alt = 0.0
         g = pl.last_gps
-        health = 0
-        if pl.calibrated:
-            health |= ACCEL | BARO
-        if pl.calibrated and (pl.estimation.rest_at_start or pl.estimator_ok):
-            health |= GYRO  # without a rest at start-up: once its bias has been learnt
-        if pl.estimator_ok:  # converged (companion/estimation.py): arming waits for it
-            health |= MAG | AHRS
-        if nav is not None and nav.gps_ok:
-            health |= GPS
-        if not ap.ready_to_fly():
-            health |= PREARM
-        present = PRESENT
-        if ap.p["GF_ENABLE"] >= 0.5:  # MAVProxy reports a breach when the fence bits are off
-            present |= GEOFENCE
-            if "geofence" not in ap.failsafes:
-                health |= GEOFENCE
+        present, health = sensor_health(
+            ap,
+            calibrated=pl.calibrated,
+            # without a rest at start-up the gyro is healthy once its bias has been learnt
+            gyro_ok=pl.calibrated and (pl.estimation.rest_at_start or pl.estimator_ok),
+            attitude_ok=pl.estimator_ok,  # converged (companion/estimation.py)
+        )
         total = len(ap.items)
         if total == 0:
             mission_state = mavlink.MISSION_STATE_NO_MISSION

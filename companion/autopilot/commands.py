@@ -85,7 +85,10 @@ class Commands:
 
     # -- commands ----------------------------------------------------------------------
     def ready_to_fly(self) -> str:
-        """ "" when the vehicle may arm, else why not (the reason a refusal gives)."""
+        """The one readiness check: "" when arming would be accepted, else why not. The
+        ARM command and the ground-station health (`companion.health`: the SYS_STATUS
+        pre-arm and GPS bits that MAVSDK's health reads) both ask here, so that what the
+        health says and what arming does cannot differ."""
         n = self.nav
         if n is None:
             return "no sensor data yet"
