@@ -37,11 +37,12 @@ from dataclasses import dataclass
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from core.errors import LinkError, LinkTimeout, VehicleRefused
+from core.errors import LinkError, LinkTimeout, QuadError, VehicleRefused
 from core.mavlink import deg_to_e7
 from core.signing import LinkSigning, SigningKey, attach, frame_is_signed
 
 GCS_SYSTEM_ID = 255
+SIGNED_VEHICLE = "the vehicle signs its link: pass --key FILE (it ignores unsigned messages)"
 GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
 MAV_AUTOPILOT_ARDUPILOTMEGA = mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA  # 3
 MAV_AUTOPILOT_INVALID = mavlink2.MAV_AUTOPILOT_INVALID  # 8
@@ -368,8 +369,20 @@ class Link:
                 "does the vehicle sign with this key?"
             )
         if self.signing is None and self.vehicle_signs:
-            return "; the vehicle signs its messages and ignores unsigned ones: give --key FILE"
+            return f"; {SIGNED_VEHICLE}"
         return ""
+
+    @property
+    def unsigned_to_signed(self) -> bool:
+        """The vehicle's frames come back signed and ours go out unsigned: it ignores us."""
+        return self.signing is None and self.vehicle_signs
+
+    def unanswered(self, error: QuadError) -> QuadError:
+        """What to raise when the vehicle did not answer: ``error``, or, when the vehicle
+        signs and we do not, a LinkTimeout saying so (whatever the request was)."""
+        if self.unsigned_to_signed:
+            return LinkTimeout(f"{error}; {SIGNED_VEHICLE}")
+        return error
 
     def heartbeat_age_s(self) -> float | None:
         if self._last_vehicle_heartbeat_s is None:

@@ -106,9 +106,11 @@ def param_list(link: Link) -> dict[str, ParamValue]:
             if len(values) == count:
                 return {p.name: p for p in sorted(values.values(), key=lambda p: p.name)}
     if count is None:
-        raise LinkTimeout(
-            f"no PARAM_VALUE after {timing.param_tries} parameter list requests of "
-            f"{timing.param_timeout_s:g} s"
+        raise link.unanswered(
+            LinkTimeout(
+                f"no PARAM_VALUE after {timing.param_tries} parameter list requests of "
+                f"{timing.param_timeout_s:g} s"
+            )
         )
     raise LinkTimeout(
         f"parameter list incomplete: {len(values)} of {count} after {timing.param_tries} rounds"
@@ -125,9 +127,11 @@ def param_get(link: Link, name: str) -> ParamValue:
         msg = link.wait_for({"PARAM_VALUE"}, timing.param_timeout_s, lambda m: m.param_id == name)
         if msg is not None:
             return _param_value(msg, encoding)
-    raise VehicleRefused(
-        f"no parameter {name!r}: no PARAM_VALUE after {timing.param_tries} requests of "
-        f"{timing.param_timeout_s:g} s"
+    raise link.unanswered(
+        VehicleRefused(
+            f"no parameter {name!r}: no PARAM_VALUE after {timing.param_tries} requests of "
+            f"{timing.param_timeout_s:g} s"
+        )
     )
 
 

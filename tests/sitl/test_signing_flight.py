@@ -127,7 +127,7 @@ def test_a_signed_session_flies_and_refuses_unsigned_and_wrong_key_clients(
 
     unsigned = _gcs(port, "arm")
     assert unsigned.returncode == 3, unsigned.stderr
-    assert "the vehicle signs its messages" in unsigned.stderr
+    assert "the vehicle signs its link: pass --key FILE" in unsigned.stderr
     wrong_key = _gcs(port, "arm", key=wrong_path)
     assert wrong_key.returncode == 3, wrong_key.stderr
     assert "does the vehicle sign with this key" in wrong_key.stderr

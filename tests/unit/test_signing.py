@@ -26,6 +26,7 @@ from core.signing import (
     timestamp_ticks,
 )
 from gcs.link import Link, Timing
+from gcs.params import param_set
 
 QUAD_GCS = Path(sys.executable).with_name("quad-gcs")
 KEY = SigningKey(bytes(range(KEY_BYTES)))
@@ -226,7 +227,7 @@ def test_gcs_without_a_key_is_told_the_vehicle_signs(signed_vehicle):
     vehicle = signed_vehicle(KEY, ignore=("COMMAND_LONG",))
     with Link(url=f"udpout:127.0.0.1:{vehicle.port}", timeout_s=3, timing=FAST) as link:
         link.wait_vehicle()
-        with pytest.raises(LinkTimeout, match="the vehicle signs its messages"):
+        with pytest.raises(LinkTimeout, match="the vehicle signs its link: pass --key FILE"):
             link.arm()
 
 
@@ -261,3 +262,12 @@ def test_quad_gcs_with_an_unreadable_key_exits_2_in_one_line(tmp_path):
     result = _gcs("--key", str(tmp_path / "none.bin"), "--timeout", "1", "status")
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "cannot read signing key" in result.stderr
+
+
+def test_param_set_without_a_key_on_a_signing_vehicle_says_the_link_is_signed(signed_vehicle):
+    # issue 17: it said "vehicle refused: no parameter 'WPNAV_SPEED'"
+    vehicle = signed_vehicle(KEY, ignore=("PARAM_REQUEST_READ", "PARAM_SET", "COMMAND_LONG"))
+    with Link(url=f"udpout:127.0.0.1:{vehicle.port}", timeout_s=3, timing=FAST) as link:
+        link.wait_vehicle()
+        with pytest.raises(LinkTimeout, match="the vehicle signs its link: pass --key FILE"):
+            param_set(link, "WPNAV_SPEED", 4.0)
