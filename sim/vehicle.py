@@ -25,6 +25,10 @@ from sim.sensors import GPS_PROFILES, IMU_PROFILES, GpsProfile, ImuProfile, Nois
 
 HOME_UCC = (51.8935, -8.4920, 20.0)  # University College Cork campus
 HARD_LANDING_MPS = 1.5  # vertical speed at touch-down above which a landing is "hard"
+# Ground contact (issue 17: a crashed vehicle skated 745 m on frictionless ground)
+GROUND_FRICTION = 0.8  # Coulomb coefficient of the legs on grass (dimensionless)
+CRASH_MPS = 5.0  # a touch-down faster than this is a crash
+CRASH_TILT_DEG = 60.0  # touching the ground tilted beyond this is a crash (rotors strike)
 SONAR_HZ = 20.0
 ROTOR_PHASE0_RAD = (0.0, 1.3, 2.6, 3.9)
 
@@ -164,6 +168,9 @@ class Vehicle:
             w_hover = self.params.hover_pulse_ms * self.params.motor_gain_rad_s_per_ms
             self.state[I_ROTOR : I_ROTOR + 4] = [w_hover] * 4
         self.hard_landings: list[tuple[float, float]] = []  # (time_s, vertical speed m/s)
+        self.crashed_at_s: float | None = None  # a crashed vehicle stays where it crashed
+        self._crash_state: np.ndarray | None = None
+        self._touching = self.on_ground  # in contact with the ground (resting or not)
         self.events: list[tuple[float, str]] = []
         self._wind_now = (0.0, 0.0, 0.0)
         self._accel_ned = (0.0, 0.0, 0.0)
@@ -243,21 +250,33 @@ class Vehicle:
     def _ground_contact(self) -> None:
         """The ground is the plane down = 0 through home. The vehicle rests on it (no
         falling through, no bounce); touching down faster than HARD_LANDING_MPS is
-        recorded as a hard landing."""
+        recorded as a hard landing, faster than CRASH_MPS or tilted beyond
+        CRASH_TILT_DEG as a crash, after which the vehicle stays where it crashed.
+        Pressed on the ground with the motors running, it meets Coulomb friction."""
         s = self.state
+        if self._crash_state is not None:
+            s[:I_ROTOR] = self._crash_state[:I_ROTOR]  # rotors spin on, nothing moves
+            return
         if s[I_POS + 2] < 0.0:
             if self.on_ground:
                 self.on_ground = False
                 self.events.append((self.time_s, "lift-off"))
+            self._touching = False
             return
         vd = s[I_VEL + 2]
-        if not self.on_ground:
+        q = s[I_QUAT : I_QUAT + 4]
+        up = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])  # cos(tilt): body z against NED z
+        if not self._touching:
+            self._touching = True
             if vd > HARD_LANDING_MPS:
                 self.hard_landings.append((self.time_s, vd))
                 self.events.append((self.time_s, f"HARD LANDING at {vd:.2f} m/s"))
             else:
                 self.events.append((self.time_s, f"touch-down at {vd:.2f} m/s"))
         s[I_POS + 2] = 0.0
+        if vd > CRASH_MPS or up < math.cos(math.radians(CRASH_TILT_DEG)):
+            self._crash(vd, up)
+            return
         k_t = self.params.thrust_coeff_n_per_rad2s2
         thrust = k_t * sum(w * w for w in s[I_ROTOR : I_ROTOR + 4])
         if thrust <= self.params.mass_kg * G_MPS2:
@@ -271,6 +290,25 @@ class Vehicle:
                 self._rock(yaw)
         else:
             s[I_VEL + 2] = min(vd, 0.0)
+            # Coulomb friction: normal force N = m g - T cos(tilt) when pressed down,
+            # a deceleration of mu N / m against the horizontal velocity, never past 0.
+            normal_n = self.params.mass_kg * G_MPS2 - thrust * up
+            speed = math.hypot(s[I_VEL], s[I_VEL + 1])
+            if normal_n > 0.0 and speed > 0.0:
+                dv = GROUND_FRICTION * normal_n / self.params.mass_kg * self.dt_phys_s
+                scale = max(0.0, speed - dv) / speed
+                s[I_VEL] *= scale
+                s[I_VEL + 1] *= scale
+
+    def _crash(self, vd: float, up: float) -> None:
+        tilt_deg = math.degrees(math.acos(max(-1.0, min(1.0, up))))
+        self.crashed_at_s = self.time_s
+        self.events.append((self.time_s, f"CRASH at {vd:.2f} m/s, tilted {tilt_deg:.0f} deg"))
+        s = self.state
+        s[I_VEL : I_VEL + 3] = [0.0, 0.0, 0.0]
+        s[I_RATE : I_RATE + 3] = [0.0, 0.0, 0.0]
+        self.on_ground = True
+        self._crash_state = s.copy()
 
     def _rock(self, yaw: float) -> None:
         """(S1) on its legs the airframe rocks: heading yaw, then the rocking roll and pitch."""
