@@ -2,12 +2,15 @@
 collected line by line (and copied to a log file), waited for, and always stopped.
 
 ``Child.stop()`` sends SIGTERM to the child's whole process group, waits, then SIGKILL:
-nothing the harness started outlives it.
+nothing the harness started outlives it. Should the harness itself die without stopping
+them (SIGKILL, a timeout's SIGTERM in a script without a handler), every child is sent
+SIGTERM by the kernel (Linux PR_SET_PDEATHSIG, `die_with_parent`): no orphans, ever.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import queue
 import re
@@ -71,6 +74,26 @@ def usage_between(before: dict | None, after: dict | None) -> dict[str, float] |
     return {k: after[k] - before[k] for k in after}
 
 
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent_pid: int | None = None):
+    """A ``preexec_fn``: the child is sent SIGTERM when the process that started it dies
+    (Linux only; elsewhere nothing). Checks the parent is still there afterwards, since
+    it may have died before the call."""
+    parent = os.getpid() if parent_pid is None else parent_pid
+    if not sys.platform.startswith("linux"):
+        return None
+
+    def _in_child() -> None:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    return _in_child
+
+
 class Child:
     """One process; ``lines`` holds its output (stdout and stderr merged)."""
 
@@ -98,6 +121,7 @@ class Child:
             cwd=cwd,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
             start_new_session=True,  # its own process group: stop() reaches its children
+            preexec_fn=die_with_parent(),
         )
         self._pump_thread = threading.Thread(target=self._pump, name=f"{name}-out", daemon=True)
         self._pump_thread.start()

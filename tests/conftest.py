@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from sitl.procs import die_with_parent
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 TIERS = ("unit", "flight", "sitl", "interop", "fuzz")
@@ -42,6 +44,7 @@ class Proc:
             cwd=cwd or REPO,
             env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
             start_new_session=True,
+            preexec_fn=die_with_parent(),  # killed with the test run, however it ends
         )
         self.lines: list[str] = []
         self._q: queue.Queue[str | None] = queue.Queue()
