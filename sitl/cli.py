@@ -439,7 +439,10 @@ def _up(args: argparse.Namespace) -> int:
             for line in new_lines:
                 if "behind real time" in line:  # --speed X the machine does not hold
                     print(f"quad-sitl: {line}", file=sys.stderr, flush=True)
-            for child in (procs.sim, procs.companion, stack.recorder):
+            note = stack.keep_recorder(procs.watch.sim_time_s if procs.watch else 0.0)
+            if note is not None:  # the recorder died: a new one, the flight goes on
+                print(f"quad-sitl: {note}", file=sys.stderr, flush=True)
+            for child in (procs.sim, procs.companion):
                 if child is not None and not child.running():
                     print(f"quad-sitl: {child.name} exited ({child.returncode}); stopping",
                           file=sys.stderr)  # fmt: skip

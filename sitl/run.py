@@ -350,6 +350,9 @@ def run_mission(config: RunConfig, *, out: Callable[[str], None] = print) -> Run
             while not all(flight.done for flight in flights):
                 for flight in flights:
                     flight.poll()
+                note = stack.keep_recorder(flights[0].sim_time_s)  # a dead one: a new file
+                if note is not None:
+                    out(note)
                 time.sleep(0.05)
         except (KeyboardInterrupt, Terminated) as stop:
             why = "interrupted (Ctrl-C)" if isinstance(stop, KeyboardInterrupt) else f"{stop}"
@@ -364,6 +367,10 @@ def run_mission(config: RunConfig, *, out: Callable[[str], None] = print) -> Run
                 flight.close()
             log_paths = stack.stop()
             for flight in flights:
+                if stack.recorder_gaps:
+                    flight.outcome.harness["recorder_gaps"] = stack.recorder_gaps
+                    parts = stack.log_parts.get(flight.procs.vehicle_id, [])
+                    flight.outcome.harness["log_parts"] = [str(p) for p in parts]
                 lines = flight.procs.sim.lines
                 behind = [float(m[1]) for line in lines if (m := SIM_BEHIND.search(line))]
                 flight.outcome.sim_behind_real_time_s = behind[-1] if behind else None

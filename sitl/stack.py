@@ -140,7 +140,12 @@ class Stack:
     def __init__(self, config: StackConfig) -> None:
         self.config = config
         self.zenoh_endpoint = ""
-        self.recorder: Child | None = None
+        self.recorder: Child | None = None  # the one recording now
+        self.recorders: list[Child] = []  # every one started, a restarted one after a death
+        self.recorder_gaps: list[dict] = []  # sim time without a recorder, see keep_recorder
+        self.log_parts: dict[str, list[Path]] = {}  # vehicle id -> every file, in order
+        self._dead_files: dict[str, list[Path]] = {}  # a recorder that died -> its files
+        self._claimed_logs: set[Path] = set()
         self.vehicles: list[VehicleProcs] = []
         self.log_paths: dict[str, Path] = {}
         self.compass_params: dict[str, dict[str, float]] = {}  # vehicle id -> COMPASS_OFS_*
@@ -184,21 +189,7 @@ class Stack:
         if cfg.profile_dir is not None:
             cfg.profile_dir.mkdir(parents=True, exist_ok=True)
         self.zenoh_endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.recorder = Child(
-            "recorder",
-            python_command(
-                "logs.cli", "record", "--out", str(cfg.out_dir), "--listen", self.zenoh_endpoint,
-                "--split-after", "3600",
-                "--meta", f"seed={cfg.seed}", "--meta", f"estimator={cfg.estimator}",
-                "--meta", f"sensor_profile={cfg.sensor_profile}",
-                "--meta", f"gps_profile={cfg.gps_profile}",
-                "--meta", f"faults={' '.join(cfg.faults.specs) or 'none'}",
-                profile=cfg.profile("recorder"),
-            ),
-            log_path=cfg.out_dir / "recorder.log",
-        )  # fmt: skip
-        if self._rest_cpus:
-            self._pin(self.recorder, self._rest_cpus)
+        self.recorder = self._new_recorder()
         # The simulators start meanwhile: their Zenoh sessions retry the recorder's
         # endpoint until it listens, and they publish nothing before their companion talks.
         for index in range(cfg.vehicles):
@@ -210,6 +201,52 @@ class Stack:
             self._launch_companion(procs)
         for procs in self.vehicles:
             self._connect(procs)
+
+    def _new_recorder(self) -> Child:
+        cfg = self.config
+        name = "recorder" if not self.recorders else f"recorder_{len(self.recorders) + 1}"
+        child = Child(
+            name,
+            python_command(
+                "logs.cli", "record", "--out", str(cfg.out_dir), "--listen", self.zenoh_endpoint,
+                "--split-after", "3600",
+                "--meta", f"seed={cfg.seed}", "--meta", f"estimator={cfg.estimator}",
+                "--meta", f"sensor_profile={cfg.sensor_profile}",
+                "--meta", f"gps_profile={cfg.gps_profile}",
+                "--meta", f"faults={' '.join(cfg.faults.specs) or 'none'}",
+                profile=cfg.profile("recorder"),
+            ),
+            log_path=cfg.out_dir / f"{name}.log",
+        )  # fmt: skip
+        if self._rest_cpus:
+            self._pin(child, self._rest_cpus)
+        self.recorders.append(child)
+        return child
+
+    def keep_recorder(self, sim_time_s: float) -> str | None:
+        """A recorder that died is restarted into a new file, on the same endpoint (the
+        Zenoh sessions of the simulators and companions reconnect by themselves); the
+        flight goes on. Returns what to say, or None. The gaps are in `recorder_gaps`."""
+        if self._stopped or self.recorder is None:
+            return None
+        gap = self.recorder_gaps[-1] if self.recorder_gaps else None
+        if gap is not None and gap["to_sim_s"] is None:
+            if any(line.startswith("recording ") for line in self.recorder.lines):
+                gap["to_sim_s"] = round(sim_time_s, 3)
+                return f"harness: {self.recorder.name} recording again at t={sim_time_s:.2f} s"
+        if self.recorder.running():
+            return None
+        dead = self.recorder
+        # Killed, it says nothing of its files: they are those that appeared in its time.
+        files = set(self.config.out_dir.glob("*.mcap")) - self._claimed_logs
+        self._claimed_logs |= files
+        self._dead_files[dead.name] = sorted(files)
+        self.recorder = self._new_recorder()
+        self.recorder_gaps.append({"recorder": dead.name, "exit_code": dead.returncode,
+                                   "from_sim_s": round(sim_time_s, 3), "to_sim_s": None,
+                                   "restarted_as": self.recorder.name})  # fmt: skip
+        return (f"harness: the {dead.name} exited ({dead.returncode}) at t={sim_time_s:.2f} s; "
+                f"the flight goes on, {self.recorder.name} records into a new file")  # fmt: skip
 
     def _sim_args(self, vehicle_id: str, seed: int, east_offset_m: float = 0.0) -> list[str]:
         cfg = self.config
@@ -398,13 +435,16 @@ class Stack:
         for procs in self.vehicles:
             if procs.watch is not None:
                 procs.watch.close()
-        if self.recorder is not None:
-            self.recorder.stop(signum=signal.SIGINT, timeout_s=30.0)
-            for line in self.recorder.lines:
-                if line.startswith("wrote "):
-                    path = Path(line[len("wrote ") :].rsplit(" (", 1)[0])
-                    vehicle_id = path.name.split("_", 1)[0]
-                    self.log_paths.setdefault(vehicle_id, path)
+        for recorder in self.recorders:
+            recorder.stop(signum=signal.SIGINT, timeout_s=30.0)
+            wrote = [Path(line[len("wrote ") :].rsplit(" (", 1)[0])
+                     for line in recorder.lines if line.startswith("wrote ")]  # fmt: skip
+            if recorder.name in self._dead_files:
+                wrote = self._dead_files[recorder.name]
+            for path in wrote:
+                vehicle_id = path.name.split("_", 1)[0]
+                self.log_paths.setdefault(vehicle_id, path)
+                self.log_parts.setdefault(vehicle_id, []).append(path)
         return self.log_paths
 
     def __enter__(self) -> Stack:

@@ -339,10 +339,25 @@ def summary_lines(summary: dict) -> list[str]:
             if summary["hard_landings_s"]
             else ""
         ),
+        *_recorder_gap_lines(summary),
         f"  log {summary['log_path']}"
         + ("" if summary["log_complete"] in (True, None) else " (cut short)"),
         f"  report {summary['report_path']}",
     ]
+
+
+def _recorder_gap_lines(summary: dict) -> list[str]:
+    """The time the flight went unrecorded, and the files it is in (issue 17)."""
+    harness = summary.get("harness") or {}
+    lines = []
+    for gap in harness.get("recorder_gaps", []):
+        end = "the end" if gap["to_sim_s"] is None else f"t={gap['to_sim_s']:.2f} s"
+        lines.append(f"  recorder gap: {gap['recorder']} exited ({gap['exit_code']}) at "
+                     f"t={gap['from_sim_s']:.2f} s, {gap['restarted_as']} recording from "
+                     f"{end}")  # fmt: skip
+    if lines and harness.get("log_parts"):
+        lines.append(f"  log parts: {', '.join(harness['log_parts'])}")
+    return lines
 
 
 def report_markdown(summaries: list[dict], *, processes: list[str]) -> str:
