@@ -33,6 +33,12 @@ if TYPE_CHECKING:
 GCS_TICK_S = 0.02
 
 
+# Without sensor data for IDLE_AFTER_S (the simulator gone, or not yet there) the loop
+# wakes every IDLE_POLL_S instead of every 20 ms (issue 17: 10 % of a core, doing nothing).
+IDLE_AFTER_S = 2.0
+IDLE_POLL_S = 0.25
+
+
 @dataclass
 class ServiceConfig:
     sim_url: str = "udpout:127.0.0.1:4560"
@@ -220,15 +226,21 @@ class CompanionService:
         socks = [link.sock, *gcs.sockets]
         last_hello = -1.0
         next_tick = 0.0
+        last_data_s = time.monotonic()
+        idle = False
         while self._running:
             now = time.monotonic()
             if link.last_time_us < 0 and now - last_hello > 0.5:
                 link.hello()
                 last_hello = now
-            ready, _, _ = select.select(socks, [], [], 0.02)
+            ready, _, _ = select.select(socks, [], [], IDLE_POLL_S if idle else 0.02)
             if link.sock in ready:
                 pipeline = self.pipeline
                 for imu, gps_reading, sonar in link.receive():
+                    last_data_s = now
+                    if idle:
+                        idle = False
+                        self._say_idle(f"sensor data again at t={imu.time_us * 1e-6:.2f} s")
                     t0 = time.perf_counter()
                     controls = pipeline.control_count
                     pulses = pipeline.step(imu, gps_reading, sonar, wall_time_s=now)
@@ -244,12 +256,21 @@ class CompanionService:
                 self.config.telemetry.flush_due()
             if len(ready) > (link.sock in ready):
                 gcs.poll(now)
+            if not idle and now - last_data_s > IDLE_AFTER_S:
+                idle = True  # nothing to fly: wake a few times a second, not fifty
+                self._say_idle(f"no sensor data for {IDLE_AFTER_S:g} s: idling until the "
+                               "simulator sends again")  # fmt: skip
             if now >= next_tick:
                 self._report_signing(now)
                 gcs.tick(now)
-                next_tick = now + GCS_TICK_S
+                next_tick = now + (IDLE_POLL_S if idle else GCS_TICK_S)
             if duration_s is not None and self.pipeline.time_s >= duration_s:
                 break
+
+    def _say_idle(self, text: str) -> None:
+        """To the console and the ground stations (STATUSTEXT), once per change."""
+        self.log(f"quad-companion: {text}")
+        self.autopilot.say(text, 5)  # MAV_SEVERITY_NOTICE
 
     def _report_signing(self, now_s: float) -> None:
         """Rejected frames, rate-limited: a STATUSTEXT and a Zenoh event (autopilot text)."""
