@@ -33,6 +33,7 @@ sys.path.insert(0, str(REPO))
 
 from core.geodesy import ned2geodetic  # noqa: E402
 from sitl.closed_loop import PipelineFlight, convert  # noqa: E402
+from sitl.procs import die_with_parent  # noqa: E402
 
 
 def in_process(estimator: str) -> dict:
@@ -67,7 +68,8 @@ def _cpu_s(pid: int) -> float:
 def cpu_share(estimator: str, seconds: float) -> float:
     sim = subprocess.Popen([sys.executable, "-m", "sim.cli", "--link", "udpin:127.0.0.1:0",
                             "--speed", "1", "--no-zenoh"], stdout=subprocess.PIPE,
-                           stderr=subprocess.STDOUT, text=True, cwd=REPO)  # fmt: skip
+                           stderr=subprocess.STDOUT, text=True, cwd=REPO,
+                           preexec_fn=die_with_parent())  # fmt: skip
     comp = None
     try:
         port = re.search(r"udpin:127\.0\.0\.1:(\d+)", sim.stdout.readline()).group(1)
@@ -75,7 +77,7 @@ def cpu_share(estimator: str, seconds: float) -> float:
                                  f"udpout:127.0.0.1:{port}", "--gcs", "udpin:127.0.0.1:0",
                                  "--no-zenoh", "--estimator", estimator],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                cwd=REPO)  # fmt: skip
+                                cwd=REPO, preexec_fn=die_with_parent())  # fmt: skip
         time.sleep(3.0)  # start-up (imports) is not the steady state
         c0, w0 = _cpu_s(comp.pid), time.monotonic()
         time.sleep(seconds)
