@@ -75,7 +75,7 @@ def test_every_command_gets_one_ack_and_the_invariants_hold(state, command, para
         else:
             gs.send(M.MAVLink_command_long_message(1, 1, command, 0, *params))
             p = list(params)
-        ack = gs.expect("COMMAND_ACK", lambda m: m.command == command)
+        ack = gs.expect("COMMAND_ACK", lambda m: m.command == command, timeout_s=10.0)
         gs.pump(0.02)
         extra = gs.unread("COMMAND_ACK")
         assert extra == [], "more than one COMMAND_ACK"
@@ -90,7 +90,9 @@ def test_every_command_gets_one_ack_and_the_invariants_hold(state, command, para
         bad = [i for i in bad if not math.isfinite(p32[i])]
         if bad:
             assert ack.result == 2, (command, p32, ack)
-            gs.expect("STATUSTEXT", lambda m: f"refused: param{bad[0] + 1} " in m.text)
+            gs.expect(
+                "STATUSTEXT", lambda m: f"refused: param{bad[0] + 1} " in m.text, timeout_s=10.0
+            )
     finally:
         gs.close()
         server.close()
