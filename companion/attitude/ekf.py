@@ -360,8 +360,31 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         self._q = quat_from_euler(roll, pitch, yaw)
 
     def _update(self, gyro, accel, accel_norm, mag, dt, motor_input) -> AttitudeEstimate:
-        p = self.params
+        """One IMU sample: predict, then one correction per sensor (as VQF orders them)."""
         rest = self._rest.update(gyro, accel, accel_norm, mag, dt)
+        q, b, cov = self._predict(gyro, accel, accel_norm, mag, dt)
+        settled = self._tilt_var(cov, q) < SETTLED_VAR_RAD2  # the tilt is known
+        if accel_norm > 0.0:
+            q, b, cov = self._update_accel(q, b, cov, accel, dt, rest=rest, settled=settled)
+        if rest:
+            q, b, cov = self._update_rest(q, b, cov, gyro)
+        q, b, cov = self._update_mag(q, b, cov, gyro, mag, dt, settled=settled)
+        cov = 0.5 * (cov + cov.T)
+        self._q, self._b, self._p = q, b, cov
+        roll, pitch, yaw = euler_from_quat(q)
+        b0 = self.params.gyro_bias_rad_s
+        return AttitudeEstimate(
+            q,
+            roll,
+            pitch,
+            yaw,
+            (gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2]),
+            (b[0] + b0[0], b[1] + b0[1], b[2] + b0[2]),
+            cov.copy(),
+        )
+
+    def _predict(self, gyro, accel, accel_norm, mag, dt):
+        """(q, b, P) after the gyro's rotation over dt; the first sample sets the state."""
         if self._q is None:  # the first sample sets the state: no prediction
             self._start(accel, accel_norm, mag)
             q, b, cov = self._q, self._b, self._p
@@ -375,72 +398,82 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             if self._lp_state is not None:
                 self._lp_q = quat_normalize(quat_multiply(self._lp_q, rot_u))
             cov = a @ self._p @ a.T + self._process_noise(dt)
-        settled = self._tilt_var(cov, q) < SETTLED_VAR_RAD2  # the tilt is known
-        if accel_norm > 0.0:
-            # accelerometer (5.21): z = a (specific force, m/s^2), h = -g Rot e3; C by
-            # complex step. The measurement is not normalised: the vehicle's own
-            # acceleration then enters linearly and averages out over the filter's time
-            # constant (it integrates to a bounded velocity), where a normalised
-            # direction would turn a hard shake into a large, one-sided tilt error.
-            g0 = p.g_mps2
-            # H = [h3, 0]: the accelerometer does not depend on the bias states
-            kin = self._kinematic
-            # With the vehicle's acceleration known (GPS) the measurement model is exact and
-            # the low-pass, whose work was to average unknown accelerations out, is not
-            # used: its delay would only blur the known ones, and the model makes a
-            # heading error observable (measured on a real qdr path with the RTK track as
-            # GPS: tilt 14.5 deg through the low-pass, 11.5 modelled; scratch, see
-            # docs/COMPANION.md)
-            modelled = kin is not None
-            if modelled:
-                kin = (kin[0] / g0, kin[1] / g0, kin[2] / g0)
-                h3 = complex_step_jacobian(lambda e: specific_force_direction(e, q, kin), ZERO3)
-                h3 *= g0
-                pred = specific_force_direction(ZERO3, q, kin)
+        return q, b, cov
+
+    def _update_accel(self, q, b, cov, accel, dt, *, rest: bool, settled: bool):
+        """The accelerometer's correction (5.21), with the vehicle's acceleration if known."""
+        p = self.params
+        # accelerometer (5.21): z = a (specific force, m/s^2), h = -g Rot e3; C by
+        # complex step. The measurement is not normalised: the vehicle's own
+        # acceleration then enters linearly and averages out over the filter's time
+        # constant (it integrates to a bounded velocity), where a normalised
+        # direction would turn a hard shake into a large, one-sided tilt error.
+        g0 = p.g_mps2
+        # H = [h3, 0]: the accelerometer does not depend on the bias states
+        kin = self._kinematic
+        # With the vehicle's acceleration known (GPS) the measurement model is exact and
+        # the low-pass, whose work was to average unknown accelerations out, is not
+        # used: its delay would only blur the known ones, and the model makes a
+        # heading error observable (measured on a real qdr path with the RTK track as
+        # GPS: tilt 14.5 deg through the low-pass, 11.5 modelled; scratch, see
+        # docs/COMPANION.md)
+        modelled = kin is not None
+        if modelled:
+            kin = (kin[0] / g0, kin[1] / g0, kin[2] / g0)
+            h3 = complex_step_jacobian(lambda e: specific_force_direction(e, q, kin), ZERO3)
+            h3 *= g0
+            pred = specific_force_direction(ZERO3, q, kin)
+        else:
+            h3 = complex_step_jacobian(lambda e: gravity_direction(e, q), ZERO3) * g0
+            pred = gravity_direction((0.0, 0.0, 0.0), q)
+        if p.accel_lowpass_tau_s > 0.0 and not modelled:
+            # while the attitude is still uncertain (start, recovery) the low-pass
+            # would hold gravity in a wrong frame: use the raw sample, and start the
+            # filter afresh once the attitude is known to a few degrees
+            if settled:
+                accel = self._lowpass_accel(accel, q, dt)
             else:
-                h3 = complex_step_jacobian(lambda e: gravity_direction(e, q), ZERO3) * g0
-                pred = gravity_direction((0.0, 0.0, 0.0), q)
-            if p.accel_lowpass_tau_s > 0.0 and not modelled:
-                # while the attitude is still uncertain (start, recovery) the low-pass
-                # would hold gravity in a wrong frame: use the raw sample, and start the
-                # filter afresh once the attitude is known to a few degrees
-                if settled:
-                    accel = self._lowpass_accel(accel, q, dt)
-                else:
-                    self._lp_state = None
-            nu = np.array(
-                [accel[0] - g0 * pred[0], accel[1] - g0 * pred[1], accel[2] - g0 * pred[2]]
-            )
-            r = p.accel_rest_var_mps2 if rest else self._adaptive_r(nu, dt)
-            ph = cov[:, :3] @ h3.T  # P H^T
-            s_mat = h3 @ ph[:3]
-            s_mat[0, 0] += r
-            s_mat[1, 1] += r
-            s_mat[2, 2] += r
-            k = ph @ inv3_symmetric(s_mat)  # (5.10)
-            if rest or (p.bias_from_accel_in_motion and settled):
-                cov = cov - k @ ph.T  # (5.11)
-            else:
-                # in motion the bias is a "consider" state (Schmidt): the vehicle's own
-                # accelerations must not be learnt as gyro bias (nor, before the attitude
-                # has settled, a tilt error), so its gain is zero and P is updated for
-                # that gain (Joseph form); the bias is learnt at rest (zero-rate update)
-                # and, about the vertical, from the magnetometer
-                k[3:] = 0.0
-                i_kh = EYE6.copy()
-                i_kh[:, :3] -= k @ h3
-                cov = i_kh @ cov @ i_kh.T + r * (k @ k.T)
-            dx = k @ nu
+                self._lp_state = None
+        nu = np.array([accel[0] - g0 * pred[0], accel[1] - g0 * pred[1], accel[2] - g0 * pred[2]])
+        r = p.accel_rest_var_mps2 if rest else self._adaptive_r(nu, dt)
+        ph = cov[:, :3] @ h3.T  # P H^T
+        s_mat = h3 @ ph[:3]
+        s_mat[0, 0] += r
+        s_mat[1, 1] += r
+        s_mat[2, 2] += r
+        k = ph @ inv3_symmetric(s_mat)  # (5.10)
+        if rest or (p.bias_from_accel_in_motion and settled):
+            cov = cov - k @ ph.T  # (5.11)
+        else:
+            # in motion the bias is a "consider" state (Schmidt): the vehicle's own
+            # accelerations must not be learnt as gyro bias (nor, before the attitude
+            # has settled, a tilt error), so its gain is zero and P is updated for
+            # that gain (Joseph form); the bias is learnt at rest (zero-rate update)
+            # and, about the vertical, from the magnetometer
+            k[3:] = 0.0
+            i_kh = EYE6.copy()
+            i_kh[:, :3] -= k @ h3
+            cov = i_kh @ cov @ i_kh.T + r * (k @ k.T)
+        dx = k @ nu
+        q, b = self._inject(q, b, dx)
+        return q, b, cov
+
+    def _update_rest(self, q, b, cov, gyro):
+        """At rest the gyro reads its bias: the zero-rate update."""
+        p = self.params
+        # zero-rate update: at rest the gyro reads its bias, z = w, h = b (H = [0 I])
+        r_g = p.rest_gyro_var_factor
+        for i in range(3):
+            ph = cov[:, 3 + i]
+            k = ph / (ph[3 + i] + r_g * max(p.gyro_var_rad2_s2[i], 1e-12))
+            dx = k * (gyro[i] - b[i])
+            cov = cov - k[:, None] * ph[None, :]
             q, b = self._inject(q, b, dx)
-        if rest:
-            # zero-rate update: at rest the gyro reads its bias, z = w, h = b (H = [0 I])
-            r_g = p.rest_gyro_var_factor
-            for i in range(3):
-                ph = cov[:, 3 + i]
-                k = ph / (ph[3 + i] + r_g * max(p.gyro_var_rad2_s2[i], 1e-12))
-                dx = k * (gyro[i] - b[i])
-                cov = cov - k[:, None] * ph[None, :]
-                q, b = self._inject(q, b, dx)
+        return q, b, cov
+
+    def _update_mag(self, q, b, cov, gyro, mag, dt, *, settled: bool):
+        """The magnetometer's heading correction, about the vertical only."""
+        p = self.params
         mag_ok = False
         self._mag_wait_s -= dt  # every sample: the magnetometer may be slower than the IMU
         self._since_mag_s += dt
@@ -488,19 +521,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             i_kh[:, :3] -= k[:, None] * h3[None, :]
             cov = i_kh @ cov @ i_kh.T + p.heading_var_rad2 * (k[:, None] * k[None, :])
             q, b = self._inject(q, b, k * nu_h)
-        cov = 0.5 * (cov + cov.T)
-        self._q, self._b, self._p = q, b, cov
-        roll, pitch, yaw = euler_from_quat(q)
-        b0 = p.gyro_bias_rad_s
-        return AttitudeEstimate(
-            q,
-            roll,
-            pitch,
-            yaw,
-            (gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2]),
-            (b[0] + b0[0], b[1] + b0[1], b[2] + b0[2]),
-            cov.copy(),
-        )
+        return q, b, cov
 
     @staticmethod
     def _tilt_var(cov: np.ndarray, q) -> float:
