@@ -1,7 +1,8 @@
 """``quad-logs export``: one topic of a log as CSV, vector fields flattened to columns.
 
 Columns: ``time_us`` (the message's own), ``t_s`` (seconds since the log's first
-message), ``log_time_ns`` (arrival at the recorder), then each field in the order the
+message), ``publish_time_ns`` (arrival at the recorder, Unix ns; the MCAP log time is
+``time_us`` itself), then each field in the order the
 messages give them. A vector field becomes one column per component, named
 ``field.component``: ``quat_wxyz.w .x .y .z``, ``euler_deg.roll .pitch .yaw``,
 ``*_ned_*.n .e .d``, ``pulse_ms.1``..``.4`` (motors), other 3-vectors ``.x .y .z`` (body
@@ -54,8 +55,9 @@ def _cell(value) -> str:
 
 def export_csv(topic: TopicData, out: TextIO, *, progress=None) -> int:
     """Write ``topic`` as CSV to ``out``; returns the number of data rows."""
-    header = ["time_us", "t_s", "log_time_ns"]
-    columns: list[np.ndarray] = [topic.time_us, topic.t_s, topic.log_time_ns]
+    header = ["time_us", "t_s", "publish_time_ns"]
+    arrival = topic.publish_time_ns if topic.publish_time_ns is not None else topic.log_time_ns
+    columns: list[np.ndarray] = [topic.time_us, topic.t_s, arrival]
     for name, values in topic.fields.items():
         if values.ndim == 2:
             header += component_names(name, values.shape[1])

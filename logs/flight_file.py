@@ -70,6 +70,7 @@ class FlightFile:
         self.vehicle_id = vehicle_id
         self.message_count = 0
         self.last_log_time_ns: int | None = None
+        self.last_publish_time_ns: int | None = None  # the wall clock of the last write
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._sequence: dict[int, int] = {}
@@ -123,8 +124,17 @@ class FlightFile:
         self._channels[key] = channel_id
         return channel_id
 
-    def write(self, topic: str, schema: SchemaSpec | None, data: bytes, log_time_ns: int) -> None:
-        """Add one JSON message on channel ``topic`` with ``schema`` (registered once)."""
+    def write(
+        self,
+        topic: str,
+        schema: SchemaSpec | None,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """Add one message on channel ``topic`` with ``schema`` (registered once): log time
+        the sample's own time, publish time the wall clock (default: the log time)."""
+        publish_time_ns = log_time_ns if publish_time_ns is None else publish_time_ns
         channel_id = self._channel(topic, schema)
         sequence = self._sequence.get(channel_id, 0)
         self._sequence[channel_id] = sequence + 1
@@ -133,12 +143,13 @@ class FlightFile:
                 channel_id=channel_id,
                 log_time=log_time_ns,
                 data=data,
-                publish_time=log_time_ns,
+                publish_time=publish_time_ns,
                 sequence=sequence,
             )
         )
         self.message_count += 1
         self.last_log_time_ns = log_time_ns
+        self.last_publish_time_ns = publish_time_ns
 
     def add_metadata(self, name: str, values: Mapping[str, object]) -> None:
         self._guard(lambda: self._writer.add_metadata(name, metadata_strings(values)))

@@ -13,7 +13,7 @@ writes a derived message so Foxglove's Map, 3D and Log panels work on the file:
 - ``foxglove/log`` (foxglove.Log): each ``event``.
 
 Field names are those of the Foxglove schema reference (foxglove/schemas, jsonschema):
-timestamps are ``{"sec", "nsec"}`` and are the recorder's log time, so derived messages
+timestamps are ``{"sec", "nsec"}`` and are the sample's own time (the log time), so derived messages
 share the file's time line. Foxglove quaternions are ``{x, y, z, w}``.
 """
 
@@ -142,6 +142,9 @@ DERIVED_FROM = frozenset(
 )
 
 
+UNTHINNED = frozenset({"sensors/gps", "event"})  # every fix, every log line
+
+
 @dataclass(frozen=True)
 class Derived:
     """One derived message: channel topic, Foxglove schema name, message object."""
@@ -155,7 +158,8 @@ class Derived:
 class FoxgloveDeriver:
     """Turns one vehicle's bus messages into Foxglove messages; keeps the last position."""
 
-    min_interval_ns: int = 0  # thin pose and fix channels to at most 1e9/min_interval_ns Hz
+    # thin the pose and estimate channels to at most 1e9/min_interval_ns Hz of sample time
+    min_interval_ns: int = 0
     last_position_ned_m: list[float] | None = None
     static_sent: bool = False
     _last_derived_ns: dict[str, int] = field(default_factory=dict)
@@ -165,7 +169,7 @@ class FoxgloveDeriver:
         poses and fixes closer than ``min_interval_ns`` to the last one are skipped too."""
         if topic not in DERIVED_FROM:
             return []
-        if topic != "event":
+        if topic not in UNTHINNED:
             last_ns = self._last_derived_ns.get(topic)
             if last_ns is not None and log_time_ns - last_ns < self.min_interval_ns:
                 if topic == "estimate/position":

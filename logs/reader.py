@@ -95,8 +95,9 @@ class TopicData:
     schema: str
     time_us: np.ndarray  # int64, the messages' own time_us, sorted
     t_s: np.ndarray  # seconds since the log's t0_us
-    log_time_ns: np.ndarray  # int64, the recorder's arrival time (Unix ns)
+    log_time_ns: np.ndarray  # int64, the MCAP log time: time_us in ns (older files: arrival)
     fields: Mapping[str, np.ndarray]
+    publish_time_ns: np.ndarray | None = None  # int64, the recorder's arrival (Unix ns)
 
     def __len__(self) -> int:
         return len(self.time_us)
@@ -129,6 +130,7 @@ class TopicData:
             t_s=self.t_s[mask],
             log_time_ns=self.log_time_ns[mask],
             fields=MappingProxyType({k: v[mask] for k, v in self.fields.items()}),
+            publish_time_ns=None if self.publish_time_ns is None else self.publish_time_ns[mask],
         )
 
 
@@ -229,6 +231,7 @@ class _Channel:
     wanted: bool
     data: list[bytes] = field(default_factory=list)
     log_time_ns: list[int] = field(default_factory=list)
+    publish_time_ns: list[int] = field(default_factory=list)
     first: bytes | None = None  # the first message of a channel not decoded
 
 
@@ -272,13 +275,14 @@ class _Scan:
             if offset > end:
                 raise _Cut(f"a record (opcode {opcode:#04x}) of {length} bytes cut short")
             if opcode == Opcode.MESSAGE:
-                channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, body)
+                channel_id, _, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, body)
                 self.message_count += 1
                 channel = channels.get(channel_id)
                 if channel is not None:
                     if channel.wanted:
                         channel.data.append(bytes(view[body + msg_size : offset]))
                         channel.log_time_ns.append(log_time)
+                        channel.publish_time_ns.append(publish_time)
                     elif channel.first is None:
                         channel.first = bytes(view[body + msg_size : offset])
             elif opcode == Opcode.CHANNEL:
@@ -412,14 +416,15 @@ def _column(values: list) -> np.ndarray:
     return np.array(values, dtype=object)
 
 
-def _arrays(channel: _Channel) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], int]:
+def _arrays(channel: _Channel) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict, int]:
     messages = _decode(channel)
     log_ns = np.array(channel.log_time_ns, dtype=np.int64)
+    pub_ns = np.array(channel.publish_time_ns, dtype=np.int64)
     keep = [i for i, m in enumerate(messages) if m is not None and _time_ok(m.get("time_us"))]
     bad = len(messages) - len(keep)
     if bad:
         messages = [messages[i] for i in keep]
-        log_ns = log_ns[keep]
+        log_ns, pub_ns = log_ns[keep], pub_ns[keep]
     time_us = np.array([m["time_us"] for m in messages], dtype=np.int64)
     order = np.argsort(time_us, kind="stable")
     sorted_already = bool(np.all(order == np.arange(len(order))))
@@ -432,8 +437,8 @@ def _arrays(channel: _Channel) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
         column = _column([m.get(name) for m in messages])
         fields[name] = column if sorted_already else column[order]
     if not sorted_already:
-        time_us, log_ns = time_us[order], log_ns[order]
-    return time_us, log_ns, fields, bad
+        time_us, log_ns, pub_ns = time_us[order], log_ns[order], pub_ns[order]
+    return time_us, log_ns, pub_ns, fields, bad
 
 
 def _first_time_us(data: bytes) -> int | None:
@@ -502,10 +507,11 @@ def _build(path: Path, scan: _Scan, complete: bool, stopped_at: str) -> FlightLo
             for c in channels:
                 joined.data += c.data
                 joined.log_time_ns += c.log_time_ns
+                joined.publish_time_ns += c.publish_time_ns
             channels = [joined]
-        time_us, log_ns, fields, bad = _arrays(channels[0])
+        time_us, log_ns, pub_ns, fields, bad = _arrays(channels[0])
         undecodable += bad
-        raw[topic] = (channels[0].schema, time_us, log_ns, fields)
+        raw[topic] = (channels[0].schema, time_us, log_ns, pub_ns, fields)
     starts = [int(v[1][0]) for v in raw.values() if len(v[1])]
     for channel in scan.channels.values():  # the same origin whatever topics were asked
         if channel.first is not None and channel.vehicle_id is not None:
@@ -521,8 +527,9 @@ def _build(path: Path, scan: _Scan, complete: bool, stopped_at: str) -> FlightLo
             t_s=(time_us - t0_us) / 1e6,
             log_time_ns=log_ns,
             fields=MappingProxyType(fields),
+            publish_time_ns=pub_ns,
         )
-        for topic, (schema, time_us, log_ns, fields) in sorted(raw.items())
+        for topic, (schema, time_us, log_ns, pub_ns, fields) in sorted(raw.items())
     }
     vehicle_id = max(set(vehicles), key=vehicles.count) if vehicles else None
     return FlightLog(

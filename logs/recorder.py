@@ -6,8 +6,11 @@ Every bus key becomes a channel (JSON messages, with the topic's JSON Schema), `
 messages also become MCAP metadata records, and Foxglove-ready messages are derived
 where a well-known schema fits (``logs.foxglove``).
 
-Samples are taken off Zenoh in a callback that only queues them with their arrival time
-(the MCAP log time, Unix ns); the writing happens in ``poll``. Chunks are flushed to the
+Times: a message's MCAP log time is the sample's own ``time_us`` (simulated time for the
+simulator, the flight stack's sensor clock for the companion: one time line, in lockstep
+as in real time), its publish time the wall clock when the recorder took it off the bus
+(Unix ns). Files are named, split by silence and flushed by the wall clock. Samples wait
+in a Zenoh FIFO; the writing happens in ``poll``. Chunks are flushed to the
 OS at least every ``flush_interval_s``, so a killed recorder loses at most that much plus
 what is still queued.
 """
@@ -46,7 +49,9 @@ class RecorderConfig:
     split_after_silence_s: float = 30.0
     metadata: Mapping[str, str] = field(default_factory=dict)  # added to every file
     foxglove: bool = True
-    foxglove_max_rate_hz: float = 50.0  # per derived pose/fix channel; logs are never thinned
+    # per derived pose and estimate channel, in simulated time (the same file at any speed);
+    # GPS fixes and logs are never thinned
+    foxglove_max_rate_hz: float = 50.0
     queue_capacity: int = 500_000  # samples (about 20 s at 25 000 messages/s)
 
     def __post_init__(self) -> None:
@@ -80,6 +85,15 @@ class RecordingSummary:
 def flight_file_name(vehicle_id: str, start_ns: int) -> str:
     start = datetime.fromtimestamp(start_ns / 1e9, tz=UTC)
     return f"{vehicle_id}_{start:%Y%m%dT%H%M%SZ}.mcap"
+
+
+def sample_time_ns(message: Mapping, fallback_ns: int) -> int:
+    """The message's own time (``time_us``) in ns, the MCAP log time; ``fallback_ns`` for a
+    message without a usable one."""
+    time_us = message.get("time_us")
+    if isinstance(time_us, int) and not isinstance(time_us, bool) and time_us >= 0:
+        return time_us * 1000
+    return fallback_ns
 
 
 def _schema_spec(schema_id: str) -> SchemaSpec:
@@ -176,8 +190,9 @@ class Recorder:
         self._maybe_flush()
         return handled
 
-    def record(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        """Write one sample (the subscriber's path, also usable directly)."""
+    def record(self, key: str, payload: bytes, arrival_ns: int) -> None:
+        """Write one sample (the subscriber's path, also usable directly); ``arrival_ns``
+        is the wall clock (the publish time; the log time is the message's ``time_us``)."""
         self.received += 1
         try:
             vehicle_id, topic = bus.parse_key(key)
@@ -185,12 +200,13 @@ class Recorder:
         except ValueError:
             self.rejected += 1
             return
-        vehicle = self._vehicle(vehicle_id, log_time_ns)
+        log_time_ns = sample_time_ns(message, arrival_ns)
+        vehicle = self._vehicle(vehicle_id, arrival_ns)
         schema_id = message["schema"]
         spec = self._schema_specs.get(schema_id)
         if spec is None:
             spec = self._schema_specs[schema_id] = _schema_spec(schema_id)
-        vehicle.file.write(key, spec, payload, log_time_ns)
+        vehicle.file.write(key, spec, payload, log_time_ns, arrival_ns)
         if topic == "meta":
             values = {k: v for k, v in message.items() if k not in ("schema", "time_us")}
             name = f"meta/{values.get('source') or 'unknown'}"
@@ -201,19 +217,19 @@ class Recorder:
             for derived in vehicle.deriver.derive(topic, message, log_time_ns):
                 data = bus.json_bytes(derived.message)
                 spec = self._fox_specs[derived.schema_name]
-                vehicle.file.write(derived.topic, spec, data, log_time_ns)
+                vehicle.file.write(derived.topic, spec, data, log_time_ns, arrival_ns)
 
-    def _vehicle(self, vehicle_id: str, log_time_ns: int) -> _Vehicle:
+    def _vehicle(self, vehicle_id: str, arrival_ns: int) -> _Vehicle:
         vehicle = self._vehicles.get(vehicle_id)
         if vehicle is not None:
-            last_ns = vehicle.file.last_log_time_ns or log_time_ns
-            if log_time_ns - last_ns <= self.config.split_after_silence_s * 1e9:
+            last_ns = vehicle.file.last_publish_time_ns or arrival_ns
+            if arrival_ns - last_ns <= self.config.split_after_silence_s * 1e9:
                 return vehicle
             self._finish(vehicle_id)
         deriver = foxglove.FoxgloveDeriver(
             min_interval_ns=int(1e9 / self.config.foxglove_max_rate_hz)
         )
-        vehicle = _Vehicle(self._open_file(vehicle_id, log_time_ns), deriver)
+        vehicle = _Vehicle(self._open_file(vehicle_id, arrival_ns), deriver)
         self._vehicles[vehicle_id] = vehicle
         return vehicle
 
@@ -250,7 +266,7 @@ class Recorder:
         self._next_flush_ns = now_ns + int(self.config.flush_interval_s * 1e9)
         silence_ns = self.config.split_after_silence_s * 1e9
         for vehicle_id, vehicle in list(self._vehicles.items()):
-            last_ns = vehicle.file.last_log_time_ns
+            last_ns = vehicle.file.last_publish_time_ns
             if last_ns is not None and now_ns - last_ns > silence_ns:
                 self._finish(vehicle_id)
             else:

@@ -307,7 +307,7 @@ def test_kill_9_loses_at_most_about_the_last_second_and_recover_completes_the_fi
     pairs = _stream_messages(path)
     times_us = [json.loads(m.data)["time_us"] for topic, m in pairs if topic.endswith("/imu")]
     assert times_us == [i * 2000 for i in range(len(times_us))], "a gap-free prefix"
-    last_log_ns = max(m.log_time for _, m in pairs)
+    last_log_ns = max(m.publish_time for _, m in pairs)  # the wall clock of the write
     # flushed every 0.5 s: what was lost is at most about a second (1.5 s for a busy CI)
     assert kill_ns - last_log_ns < 1.5e9, (kill_ns - last_log_ns) / 1e9
 

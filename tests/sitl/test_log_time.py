@@ -1,0 +1,85 @@
+"""The flight log's time line is simulated time: a lockstep flight (several times faster
+than real time) gives an MCAP whose duration is the simulated one, in ``quad-logs info``,
+the report and Foxglove (which plays by log time), and nothing is thinned by wall time."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from sitl_helpers import TEST_IMU_HZ, run_sitl, short_mission
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _quad_logs(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "logs.cli", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="module")
+def lockstep_flight(tmp_path_factory):
+    from conftest import Proc
+
+    tmp_path = tmp_path_factory.mktemp("lockstep")
+    procs = []
+
+    def spawn(argv, **kw):
+        proc = Proc(argv, **kw)
+        procs.append(proc)
+        return proc
+
+    try:
+        summary, _ = run_sitl(
+            spawn, tmp_path, "--mission", str(short_mission(tmp_path)), "--imu-hz", TEST_IMU_HZ
+        )
+    finally:
+        for proc in procs:
+            proc.stop()
+    return summary, Path(summary["log_path"]), tmp_path
+
+
+def test_the_mcap_spans_the_simulated_flight_not_the_recorders_wall_clock(lockstep_flight):
+    summary, path, _ = lockstep_flight
+    assert summary["completed"], summary["reason"]
+    assert summary["speedup"] > 2, "a lockstep flight runs faster than real time"
+    # the oracle: the span of the simulator's own sample times, read from the payloads
+    imu_us, wall_ns = [], []
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            if channel.topic.endswith("/sensors/imu"):
+                time_us = json.loads(message.data)["time_us"]
+                imu_us.append(time_us)
+                assert message.log_time == time_us * 1000
+                wall_ns.append(message.publish_time)
+    sim_s = (max(imu_us) - min(imu_us)) / 1e6
+    wall_s = (max(wall_ns) - min(wall_ns)) / 1e9
+    assert sim_s > 2 * wall_s, (sim_s, wall_s)  # publish time is the wall clock
+    info = json.loads(_quad_logs("info", str(path), "--json").stdout)
+    assert info["duration_s"] == pytest.approx(sim_s, rel=0.01)
+    report = _quad_logs("report", str(path), "--out", str(path.parent / "rep"), "--json")
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((path.parent / "rep" / "metrics.json").read_text())
+    assert metrics["duration_s"] == pytest.approx(info["duration_s"], rel=0.01)
+
+
+def test_every_gps_fix_is_in_the_foxglove_gps_channel_at_its_own_time(lockstep_flight):
+    _, path, _ = lockstep_flight
+    fixes_ns, foxglove_ns = [], []
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            if channel.topic.endswith("/sensors/gps"):
+                gps = json.loads(message.data)
+                if gps["fix_type"] >= 2:
+                    fixes_ns.append(gps["time_us"] * 1000)
+            elif channel.topic == "foxglove/gps":
+                foxglove_ns.append(message.log_time)
+    assert len(fixes_ns) > 100
+    assert sorted(foxglove_ns) == sorted(fixes_ns)
