@@ -19,10 +19,14 @@ COMPRESSIONS = {
 
 @dataclass(frozen=True)
 class SchemaSpec:
-    """A schema to register: its name and JSON Schema text (empty: schemaless JSON)."""
+    """A schema to register: its name and text (empty: schemaless JSON), the schema's
+    encoding and that of its channels' messages (JSON Schema and JSON unless given, e.g.
+    protobuf for the foxglove-sdk's schemas)."""
 
     name: str
     data: bytes
+    encoding: str = SchemaEncoding.JSONSchema
+    message_encoding: str = MessageEncoding.JSON
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,7 @@ class FlightFile:
             if not schema_id:
                 schema_id = self._guard(
                     lambda: self._writer.register_schema(
-                        name=schema.name, encoding=SchemaEncoding.JSONSchema, data=schema.data
+                        name=schema.name, encoding=schema.encoding, data=schema.data
                     )
                 )
                 self._schemas[schema.name] = schema_id
@@ -116,7 +120,7 @@ class FlightFile:
         channel_id = self._guard(
             lambda: self._writer.register_channel(
                 topic=topic,
-                message_encoding=MessageEncoding.JSON,
+                message_encoding=schema.message_encoding if schema else MessageEncoding.JSON,
                 schema_id=schema_id,
                 metadata=metadata,
             )

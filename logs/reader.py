@@ -230,6 +230,7 @@ class _Channel:
     schema: str
     wanted: bool
     data: list[bytes] = field(default_factory=list)
+    decode: Callable[[bytes], dict] | None = None  # a protobuf channel's decoder
     log_time_ns: list[int] = field(default_factory=list)
     publish_time_ns: list[int] = field(default_factory=list)
     first: bytes | None = None  # the first message of a channel not decoded
@@ -243,6 +244,7 @@ class _Scan:
     def __init__(self, wanted: Callable[[str], bool]) -> None:
         self.wanted = wanted
         self.schemas: dict[int, str] = {}
+        self.schema_records: dict[int, Schema] = {}
         self.channels: dict[int, _Channel] = {}
         self.metadata: dict[str, dict[str, str]] = {}
         self.message_count = 0
@@ -253,11 +255,16 @@ class _Scan:
             return
         schema = self.schemas.get(record.schema_id) or record.metadata.get("schema", "")
         vehicle, topic = topic_of_channel(record.topic)
-        self.channels[record.id] = _Channel(topic, vehicle, schema, self.wanted(topic))
+        channel = _Channel(topic, vehicle, schema, self.wanted(topic))
+        schema_record = self.schema_records.get(record.schema_id)
+        if record.message_encoding == "protobuf" and schema_record is not None:
+            channel.decode = _protobuf_decoder(schema_record)
+        self.channels[record.id] = channel
 
     def schema(self, body: bytes) -> None:
         record = Schema.read(ReadDataStream(io.BytesIO(body)))
         self.schemas.setdefault(record.id, record.name)
+        self.schema_records.setdefault(record.id, record)
 
     def records(self, data, *, top_level: bool) -> bool:
         """Handle the records in ``data``; True when the footer was met (top level)."""
@@ -363,16 +370,52 @@ def _scan_file(path: Path, scan: _Scan, size: int, progress) -> tuple[bool, str]
                 return False, f"the file ends before its footer ({what})"
 
 
+def _protobuf_decoder(schema: Schema) -> Callable[[bytes], dict] | None:
+    """A decoder of one protobuf schema (a FileDescriptorSet, as the foxglove-sdk's are)
+    into plain dicts with the proto field names; None if the schema does not load."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, json_format, message_factory
+    from google.protobuf.message import DecodeError
+
+    try:
+        files = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+        pool = descriptor_pool.DescriptorPool()
+        for file in files.file:
+            pool.Add(file)
+        message_class = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+    except (TypeError, KeyError, ValueError, AttributeError):
+        return None
+
+    def decode(data: bytes) -> dict | None:
+        try:
+            message = message_class.FromString(data)
+        except DecodeError:
+            return None
+        return json_format.MessageToDict(
+            message, preserving_proto_field_name=True, always_print_fields_with_no_presence=True
+        )
+
+    return decode
+
+
 def _decode(channel: _Channel) -> list[dict | None]:
-    """The channel's JSON messages (None for one that is not a JSON object), in one
-    json.loads when they are all well formed."""
+    """The channel's messages as dicts (None for one that is not an object): JSON in one
+    json.loads when they are all well formed; protobuf through the schema, with the log
+    time as ``time_us``."""
+    if channel.decode is not None:
+        out: list[dict | None] = []
+        for data, log_ns in zip(channel.data, channel.log_time_ns, strict=True):
+            message = channel.decode(data)
+            if message is not None:
+                message["time_us"] = int(log_ns) // 1000
+            out.append(message)
+        return out
     try:
         messages = json.loads(b"[" + b",".join(channel.data) + b"]")
         if len(messages) == len(channel.data):
             return [m if isinstance(m, dict) else None for m in messages]
     except (UnicodeDecodeError, json.JSONDecodeError):
         pass
-    out: list[dict | None] = []
+    out = []
     for data in channel.data:
         try:
             message = json.loads(data)

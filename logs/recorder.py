@@ -103,6 +103,13 @@ def _schema_spec(schema_id: str) -> SchemaSpec:
     return SchemaSpec(name=schema_id, data=topic_schema.json_schema_bytes())
 
 
+def _foxglove_spec(name: str) -> SchemaSpec:
+    """The foxglove-sdk's schema (protobuf) of a derived channel."""
+    schema = foxglove.foxglove_schema(name)
+    return SchemaSpec(name=schema.name, data=schema.data, encoding=schema.encoding,
+                      message_encoding=schema.encoding)  # fmt: skip
+
+
 @dataclass
 class _Vehicle:
     file: FlightFile
@@ -131,10 +138,7 @@ class Recorder:
         self._vehicles: dict[str, _Vehicle] = {}
         self._finished: list[FlightFileSummary] = []
         self._schema_specs: dict[str, SchemaSpec] = {}
-        self._fox_specs = {
-            name: SchemaSpec(name=name, data=foxglove.foxglove_schema_bytes(name))
-            for name in foxglove.FOXGLOVE_SCHEMAS
-        }
+        self._fox_specs = {name: _foxglove_spec(name) for name in foxglove.FOXGLOVE_TYPES}
         self._next_flush_ns = 0
         self.received = 0
         self.rejected = 0
@@ -215,7 +219,7 @@ class Recorder:
                 vehicle.file.add_metadata(name, values)
         if self.config.foxglove:
             for derived in vehicle.deriver.derive(topic, message, log_time_ns):
-                data = bus.json_bytes(derived.message)
+                data = derived.message.encode()
                 spec = self._fox_specs[derived.schema_name]
                 vehicle.file.write(derived.topic, spec, data, log_time_ns, arrival_ns)
 

@@ -2,6 +2,7 @@
 than real time) gives an MCAP whose duration is the simulated one, in ``quad-logs info``,
 the report and Foxglove (which plays by log time), and nothing is thinned by wall time."""
 
+import csv
 import json
 import subprocess
 import sys
@@ -72,14 +73,22 @@ def test_the_mcap_spans_the_simulated_flight_not_the_recorders_wall_clock(lockst
 
 def test_every_gps_fix_is_in_the_foxglove_gps_channel_at_its_own_time(lockstep_flight):
     _, path, _ = lockstep_flight
-    fixes_ns, foxglove_ns = [], []
+    fixes_ns, foxglove_ns, latitudes = [], [], {}
     with open(path, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages():
             if channel.topic.endswith("/sensors/gps"):
                 gps = json.loads(message.data)
                 if gps["fix_type"] >= 2:
                     fixes_ns.append(gps["time_us"] * 1000)
+                    latitudes.setdefault(gps["time_us"], gps["lat_deg"])
             elif channel.topic == "foxglove/gps":
                 foxglove_ns.append(message.log_time)
     assert len(fixes_ns) > 100
     assert sorted(foxglove_ns) == sorted(fixes_ns)
+    # the protobuf channel reads back through the review's reader (quad-logs export)
+    out = path.parent / "fixes.csv"
+    done = _quad_logs("export", str(path), "--topic", "foxglove/gps", "--csv", str(out))
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [int(r["time_us"]) * 1000 for r in rows] == sorted(fixes_ns)
+    assert [float(r["latitude"]) for r in rows] == [latitudes[t] for t in sorted(latitudes)]

@@ -1,7 +1,9 @@
 """The recorder, `quad-logs info` and `recover`: real recorder and publisher processes on
 loopback, files read back with mcap's own readers."""
 
+import itertools
 import json
+import math
 import os
 import signal
 import socket
@@ -9,24 +11,27 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import jsonschema
 import pytest
 from conftest import Proc, python_module
+from foxglove import messages as foxglove_sdk_messages
+from google.protobuf import descriptor_pb2, descriptor_pool, json_format, message_factory
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import IndexType, Writer
 
 from core import bus, schemas
 from core.errors import StorageError
-from logs import foxglove, synthetic
+from logs import synthetic
 from logs.flight_file import FlightFile
 from logs.reading import TAIL_ERRORS
 from logs.recorder import Recorder, RecorderConfig
 
 REPO = Path(__file__).resolve().parents[2]
 
-# The field names of the Foxglove schema reference (foxglove/schemas, schemas/jsonschema).
+# The field names of the Foxglove schema reference (docs.foxglove.dev message schemas).
 FOXGLOVE_FIELDS = {
     "foxglove.LocationFix": {
         "timestamp",
@@ -150,36 +155,66 @@ def test_recorder_writes_every_published_message_on_one_channel_per_key(recorded
     assert f"wrote {recorded['path']}" in recorded["output"]
 
 
+def _protobuf_class(schema):
+    """The message class of a protobuf schema (a FileDescriptorSet), by protobuf itself."""
+    files = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    pool = descriptor_pool.DescriptorPool()
+    for file in files.file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+def _foxglove_messages(path: Path) -> dict:
+    """(channel topic, schema name) -> the derived messages, decoded as dicts."""
+    _, messages, _ = _read_all(path)
+    classes, derived = {}, {}
+    for schema, channel, message in messages:
+        if channel.topic.startswith("foxglove/"):
+            if schema.name not in classes:
+                classes[schema.name] = _protobuf_class(schema)
+            decoded = json_format.MessageToDict(
+                classes[schema.name].FromString(message.data),
+                preserving_proto_field_name=True,
+                always_print_fields_with_no_presence=True,
+            )
+            decoded["log_time"] = message.log_time
+            derived.setdefault((channel.topic, schema.name), []).append(decoded)
+    return derived
+
+
 def test_recorded_messages_validate_against_the_schema_registered_in_the_file(recorded):
     _, messages, _ = _read_all(recorded["path"])
     validators = {}
     for schema, channel, message in messages:
+        if channel.topic.startswith("foxglove/"):
+            continue  # protobuf, below
         assert channel.message_encoding == "json"
         assert schema is not None and schema.encoding == "jsonschema", channel.topic
         if schema.name not in validators:
             validators[schema.name] = jsonschema.Draft202012Validator(json.loads(schema.data))
         validators[schema.name].validate(json.loads(message.data))
     assert {t.schema_id for t in schemas.TOPICS.values()} <= set(validators)
-    assert set(FOXGLOVE_FIELDS) <= set(validators)
 
 
-def test_foxglove_schemas_carry_the_documented_field_names():
-    for name, fields in FOXGLOVE_FIELDS.items():
-        schema = json.loads(foxglove.foxglove_schema_bytes(name))
-        assert set(schema["properties"]) == fields, name
-        jsonschema.Draft202012Validator.check_schema(schema)
-    nested = foxglove.FOXGLOVE_SCHEMAS["foxglove.PoseInFrame"]["properties"]["pose"]
-    assert set(nested["properties"]) == {"position", "orientation"}
-    rotation = foxglove.FOXGLOVE_SCHEMAS["foxglove.FrameTransform"]["properties"]["rotation"]
-    assert set(rotation["properties"]) == {"x", "y", "z", "w"}
+def test_foxglove_channels_carry_the_foxglove_sdks_own_schemas(recorded):
+    _, messages, _ = _read_all(recorded["path"])
+    seen = {}
+    for schema, channel, _ in messages:
+        if channel.topic.startswith("foxglove/"):
+            assert channel.message_encoding == "protobuf" and schema.encoding == "protobuf"
+            seen[schema.name] = schema.data
+    assert set(seen) == set(FOXGLOVE_FIELDS)
+    for name, data in seen.items():
+        shipped = getattr(foxglove_sdk_messages, name.split(".")[1]).get_schema()
+        assert (shipped.name, bytes(shipped.data)) == (name, data)
+        fields = set(
+            _protobuf_class(SimpleNamespace(name=name, data=data)).DESCRIPTOR.fields_by_name
+        )
+        assert FOXGLOVE_FIELDS[name] <= fields, name
 
 
 def test_foxglove_messages_are_derived_with_foxglove_field_values(recorded):
-    _, messages, _ = _read_all(recorded["path"])
-    derived = {}
-    for schema, channel, message in messages:
-        if channel.topic.startswith("foxglove/"):
-            derived.setdefault((channel.topic, schema.name), []).append(json.loads(message.data))
+    derived = _foxglove_messages(recorded["path"])
     assert set(derived) == {
         ("foxglove/gps", "foxglove.LocationFix"),
         ("foxglove/estimate_fix", "foxglove.LocationFix"),
@@ -191,14 +226,18 @@ def test_foxglove_messages_are_derived_with_foxglove_field_values(recorded):
     fix = derived[("foxglove/gps", "foxglove.LocationFix")][0]
     assert 47.39 < fix["latitude"] < 47.41 and 8.54 < fix["longitude"] < 8.55
     assert fix["position_covariance"][0] == pytest.approx(1.5**2)  # eph_m squared, ENU
+    assert len(derived[("foxglove/gps", "foxglove.LocationFix")]) == ROUNDS  # every fix
     transforms = derived[("foxglove/tf", "foxglove.FrameTransform")]
     assert (transforms[0]["parent_frame_id"], transforms[0]["child_frame_id"]) == ("enu", "ned")
+    assert transforms[0]["rotation"]["x"] == pytest.approx(math.sqrt(0.5))
     children = {t["child_frame_id"] for t in transforms[1:]}
     assert children == {"base_link_truth", "base_link_estimate"}
     logs = derived[("foxglove/log", "foxglove.Log")]
-    assert len(logs) == ROUNDS and logs[0]["level"] == 2  # every event, info = 2
-    # poses are thinned to at most 50 Hz (plus scheduling slack); the bus sent 300 Hz
-    assert len(derived[("foxglove/pose_truth", "foxglove.PoseInFrame")]) < ROUNDS / 3
+    assert len(logs) == ROUNDS and logs[0]["level"] == "INFO"  # every event, info = 2
+    # poses are thinned to 50 Hz of sample time; the bus sent 300 Hz
+    poses = derived[("foxglove/pose_truth", "foxglove.PoseInFrame")]
+    intervals_ns = [b["log_time"] - a["log_time"] for a, b in itertools.pairwise(poses)]
+    assert min(intervals_ns) >= 20_000_000 and len(poses) >= ROUNDS / 8
 
 
 def test_metadata_comes_from_the_meta_topic_and_the_command_line(recorded):
