@@ -89,6 +89,21 @@ def _parser() -> argparse.ArgumentParser:
         "as tcp/192.168.1.10:7447 serves other machines)",
     )
     router.add_argument("--connect", nargs="+", default=[], metavar="EP", help="other routers")
+    live = sub.add_parser(
+        "live",
+        help="one vehicle's bus on a Foxglove WebSocket server (docs/REVIEW.md)",
+        description="Serve quad/<ID>/** on a Foxglove WebSocket server (foxglove-sdk) with "
+        "the channels and schemas of the flight files, until Ctrl-C. Open it in Foxglove "
+        "with docs/foxglove_layout.json.",
+    )
+    live.add_argument("--port", type=int, default=8765, help="WebSocket port (default 8765)")
+    live.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to serve on (default 127.0.0.1, this machine only)",
+    )
+    live.add_argument("--vehicle", default="1", metavar="ID", help="vehicle id (default 1)")
+    bus.add_zenoh_arguments(live, prefix="--", connect_default=bus.DEFAULT_ENDPOINT)
     review_cli.add_commands(sub)  # report, export, convert, replay, tune
     return parser
 
@@ -158,6 +173,35 @@ def _info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _live(args: argparse.Namespace) -> int:
+    from logs.live import serve
+
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port must be in 0..65535, got {args.port}")
+    bus.check_vehicle_id(args.vehicle)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    connect = args.connect
+    if connect is None and args.listen is None:
+        connect = [bus.DEFAULT_ENDPOINT]
+    try:
+        session = bus.open_session(connect=connect, listen=args.listen, mode=args.mode)
+    except zenoh.ZError as error:
+        print(f"quad-logs: cannot open the Zenoh session: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        forwarded = serve(session, vehicle_id=args.vehicle, host=args.host, port=args.port,
+                          stop=stop.is_set, out=lambda line: print(line, flush=True))  # fmt: skip
+    except RuntimeError as error:  # the port is taken
+        print(f"quad-logs: cannot start the WebSocket server: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        session.close()
+    print(f"forwarded {forwarded} messages", flush=True)
+    return EXIT_OK
+
+
 def _router(args: argparse.Namespace) -> int:
     from logs.router import serve
 
@@ -182,7 +226,7 @@ def _recover(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     commands = {"record": _record, "info": _info, "recover": _recover, "router": _router,
-                **review_cli.COMMANDS}  # fmt: skip
+                "live": _live, **review_cli.COMMANDS}  # fmt: skip
     command = commands[args.command]
     try:
         return command(args)

@@ -110,6 +110,7 @@ class Derived:
 
     topic: str
     message: Any  # a foxglove.messages object
+    lasting: bool = False  # holds until replaced (the static transform, the mission)
 
     @property
     def schema_name(self) -> str:
@@ -160,7 +161,8 @@ class FoxgloveDeriver:
                     self._mission = MissionCollector()
                 geojson = self._mission.add(base64.b64decode(message["data_b64"]))
                 if geojson is not None:
-                    return [Derived("foxglove/mission", fm.GeoJson(geojson=geojson))]
+                    mission = fm.GeoJson(geojson=geojson)
+                    return [Derived("foxglove/mission", mission, lasting=True)]
         except (KeyError, TypeError, ValueError, IndexError):
             pass  # the raw message is still recorded; there is just nothing to draw
         return []
@@ -177,7 +179,7 @@ class FoxgloveDeriver:
                 translation=_vector3([0.0, 0.0, 0.0]),
                 rotation=fm.Quaternion(x=x, y=y, z=z, w=w),
             )
-            derived.append(Derived("foxglove/tf", static))
+            derived.append(Derived("foxglove/tf", static, lasting=True))
         transform = fm.FrameTransform(
             timestamp=stamp,
             parent_frame_id="ned",

@@ -256,6 +256,15 @@ def build_parser() -> argparse.ArgumentParser:
         f"{' and '.join(UP_GCS_URLS)}; a udpin:127.0.0.1:0 one is always added)",
     )
     up.add_argument(
+        "--foxglove",
+        type=int,
+        nargs="?",
+        const=8765,
+        metavar="PORT",
+        help="also serve vehicle 1 live to Foxglove on ws://127.0.0.1:PORT (default 8765; "
+        "quad-logs live, docs/REVIEW.md)",
+    )
+    up.add_argument(
         "--unsigned-link",
         action="append",
         default=[],
@@ -409,8 +418,11 @@ def _up(args: argparse.Namespace) -> int:
     if args.unsigned_link and args.key is None:
         raise ValueError("--unsigned-link needs --key")
     _check_key(args)
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        raise ValueError(f"--foxglove port must be in 0..65535, got {args.foxglove}")
     stack = Stack(_stack_config(args, out_dir, speed=args.speed, extra_gcs_urls=urls,
-                                unsigned_urls=tuple(args.unsigned_link)))  # fmt: skip
+                                unsigned_urls=tuple(args.unsigned_link),
+                                foxglove_port=args.foxglove))  # fmt: skip
     stopping = []
 
     def _stop(signum, frame):
@@ -430,6 +442,10 @@ def _up(args: argparse.Namespace) -> int:
         print(f"quad-sitl: ground station endpoint udpin:127.0.0.1:{procs.companion_gcs_port} "
               f"(send first: quad-gcs --connect udpout:127.0.0.1:{procs.companion_gcs_port} "
               f"{key}status)", flush=True)  # fmt: skip
+        if stack.live is not None:
+            url = stack.live.wait_for(r"(ws://\S+)", 5.0)[1]
+            print(f"quad-sitl: Foxglove live view {url} (open it with "
+                  "docs/foxglove_layout.json)", flush=True)  # fmt: skip
         print(f"quad-sitl: processes {stack.processes()}", flush=True)
         print("quad-sitl: Ctrl-C stops everything", flush=True)
         sim_lines_seen = 0
@@ -442,7 +458,7 @@ def _up(args: argparse.Namespace) -> int:
             note = stack.keep_recorder(procs.watch.sim_time_s if procs.watch else 0.0)
             if note is not None:  # the recorder died: a new one, the flight goes on
                 print(f"quad-sitl: {note}", file=sys.stderr, flush=True)
-            for child in (procs.sim, procs.companion):
+            for child in (procs.sim, procs.companion, stack.live):
                 if child is not None and not child.running():
                     print(f"quad-sitl: {child.name} exited ({child.returncode}); stopping",
                           file=sys.stderr)  # fmt: skip

@@ -68,6 +68,7 @@ class StackConfig:
     lockstep_per_sample: bool = False  # the companion answers every sample (not batched)
     pin: bool = False  # lockstep: each simulator and its companion share one CPU (placement)
     profile_dir: Path | None = None  # run the recorder, simulators, companions under cProfile
+    foxglove_port: int | None = None  # a live Foxglove WebSocket server of vehicle 1 there
 
     def profile(self, name: str) -> Path | None:
         """Where process `name` writes its cProfile statistics (None: not profiled)."""
@@ -146,6 +147,7 @@ class Stack:
         self.log_parts: dict[str, list[Path]] = {}  # vehicle id -> every file, in order
         self._dead_files: dict[str, list[Path]] = {}  # a recorder that died -> its files
         self._claimed_logs: set[Path] = set()
+        self.live: Child | None = None  # quad-logs live (foxglove_port)
         self.vehicles: list[VehicleProcs] = []
         self.log_paths: dict[str, Path] = {}
         self.compass_params: dict[str, dict[str, float]] = {}  # vehicle id -> COMPASS_OFS_*
@@ -196,7 +198,16 @@ class Stack:
             self._launch_sim(index)
         if cfg.mag_calibration and not any(n.startswith("COMPASS_OFS") for n in cfg.params()):
             self._calibrate_compasses()
+        if cfg.foxglove_port is not None:
+            self.live = Child(
+                "live",
+                python_command("logs.cli", "live", "--port", str(cfg.foxglove_port),
+                               "--vehicle", "1", "--connect", self.zenoh_endpoint),
+                log_path=cfg.out_dir / "live.log",
+            )  # fmt: skip
         self.recorder.wait_for(r"^recording ", READY_TIMEOUT_S)
+        if self.live is not None:
+            self.live.wait_for(r"^live ", READY_TIMEOUT_S)
         for procs in self.vehicles:
             self._launch_companion(procs)
         for procs in self.vehicles:
@@ -402,7 +413,8 @@ class Stack:
 
     def processes(self) -> str:
         """'recorder PID, sim PID, companion PID, ...': what the stack runs now."""
-        children = [self.recorder] + [c for p in self.vehicles for c in (p.sim, p.companion)]
+        children = [self.recorder, self.live]
+        children += [c for p in self.vehicles for c in (p.sim, p.companion)]
         listed = ", ".join(
             f"{c.name} {c.pid}"
             + (f" (CPU {_cpus(self.pinned[c.name])})" if c.name in self.pinned else "")
@@ -435,6 +447,8 @@ class Stack:
         for procs in self.vehicles:
             if procs.watch is not None:
                 procs.watch.close()
+        if self.live is not None:
+            self.live.stop(signum=signal.SIGINT)
         for recorder in self.recorders:
             recorder.stop(signum=signal.SIGINT, timeout_s=30.0)
             wrote = [Path(line[len("wrote ") :].rsplit(" (", 1)[0])
