@@ -115,7 +115,7 @@ class UdpLink:
             raise
         self.peers: dict[tuple[str, int], float] = {}  # address -> wall time last heard
         self._parsers: dict[tuple[str, int], _Parser] = {}
-        # Optional observer of every frame: tap(direction "rx"/"tx", frame bytes, name).
+        # Optional observer of every frame: tap(direction "rx"/"tx", frame bytes, message).
         # The companion uses it to put the ground-station traffic into the flight log.
         self.tap = None
 
@@ -170,7 +170,7 @@ class UdpLink:
                 continue
             valid = True
             if self.tap is not None:
-                self.tap("rx", msg.get_msgbuf(), msg.get_type())
+                self.tap("rx", msg.get_msgbuf(), msg)
             self._count_sequence(parser, msg)
             if isinstance(msg, mavlink.MAVLink_unknown):  # a sound frame we cannot decode
                 self.stats["unknown_messages"] += 1
@@ -220,7 +220,7 @@ class UdpLink:
             return
         data = msg.pack(self.mav)
         if self.tap is not None:
-            self.tap("tx", data, msg.get_type())
+            self.tap("tx", data, msg)
         for address in addresses:
             try:
                 self.sock.sendto(data, address)

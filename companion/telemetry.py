@@ -13,6 +13,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from core.bus import TelemetryPublisher, mavlink_frame_payload, open_session
+from core.mavlink import mavlink_fields
 
 HOLD_S = 0.02  # telemetry is held at most this long (wall clock) before it goes out
 
@@ -137,15 +138,14 @@ class ZenohTelemetry:
         for link in service.gcs.links:
             name = str(link.endpoint)
 
-            def tap(direction, frame, msg_name, _name=name):
+            def tap(direction, frame, msg, _name=name):
                 t = service.pipeline.time_us or 0
                 self.pub.publish(
                     "mavlink",
-                    mavlink_frame_payload(
-                        frame=frame, direction=direction, link=_name, msg_name=msg_name
-                    ),
+                    mavlink_frame_payload(frame=frame, direction=direction, link=_name,
+                                          msg_name=msg.get_type(), fields=mavlink_fields(msg)),
                     time_us=t,
-                )
+                )  # fmt: skip
 
             link.tap = tap
 

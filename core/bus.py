@@ -241,16 +241,22 @@ def decode_message(data: bytes) -> dict[str, Any]:
     return message
 
 
-def mavlink_frame_payload(*, frame: bytes, direction: str, link: str, msg_name: str) -> dict:
-    """The ``mavlink`` topic's payload for one raw frame."""
+def mavlink_frame_payload(
+    *, frame: bytes, direction: str, link: str, msg_name: str, fields: dict | None = None
+) -> dict:
+    """The ``mavlink`` topic's payload for one raw frame, with its decoded fields if given
+    (``core.mavlink.mavlink_fields``)."""
     if direction not in ("rx", "tx"):
         raise ValueError(f"direction must be 'rx' or 'tx', got {direction!r}")
-    return {
+    payload = {
         "direction": direction,
         "link": link,
         "data_b64": base64.b64encode(bytes(frame)).decode("ascii"),
         "msg_name": msg_name,
     }
+    if fields is not None:
+        payload["fields"] = fields
+    return payload
 
 
 class TelemetryPublisher:

@@ -395,3 +395,16 @@ def param_from_wire(raw: float, param_type: int, encoding: str) -> float:
         return float(raw)
     data = struct.pack("<f", raw)
     return float(struct.unpack(fmt, data[: struct.calcsize(fmt)])[0])
+
+
+def mavlink_fields(msg) -> dict:
+    """A message's fields as JSON-ready values, pymavlink's names and raw units (the
+    ``mavlink`` topic's ``fields``): char arrays as text, other arrays as lists, bytes
+    (e.g. a signing key field) as lists of integers."""
+    out = {}
+    for name in msg.get_fieldnames():
+        value = getattr(msg, name)
+        if isinstance(value, bytes | bytearray | tuple):
+            value = list(value)
+        out[name] = value
+    return out

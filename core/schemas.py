@@ -360,6 +360,15 @@ _TOPICS = (
             Field("link", "string", "", "link name, e.g. udp:127.0.0.1:14550"),
             Field("data_b64", "string", "", "the frame's bytes, base64"),
             Field("msg_name", "string", "", "message name, e.g. HEARTBEAT; BAD_DATA if undecoded"),
+            # added without a new version: optional, so every older message stays valid
+            Field(
+                "fields",
+                "object",
+                "",
+                "the message's fields decoded, pymavlink's names and units (strings as text, "
+                "arrays as lists), readable in Foxglove's Raw Messages panel",
+                required=False,
+            ),
         ),
     ),
     TopicSchema(

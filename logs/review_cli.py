@@ -39,10 +39,19 @@ def add_commands(sub) -> None:
     report.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     _partial(report)
 
-    export = sub.add_parser("export", help="one topic as CSV (vector fields as columns)")
+    export = sub.add_parser(
+        "export",
+        help="one topic as CSV (vector fields as columns), or the MAVLink frames as a tlog",
+        description="Write one topic as CSV, or with --tlog the mavlink topic as a telemetry "
+        "log that pymavlink, MAVExplorer and UAVLogViewer read. A topic with no rows is an "
+        "error (exit 2), not an empty file.",
+    )
     export.add_argument("file", type=Path)
-    export.add_argument("--topic", required=True, metavar="KEY", help="e.g. sensors/imu")
-    export.add_argument("--csv", type=Path, metavar="OUT", help="default: standard output")
+    export.add_argument("--topic", metavar="KEY", help="e.g. sensors/imu (default with --tlog: "
+                        "mavlink)")  # fmt: skip
+    output = export.add_mutually_exclusive_group()
+    output.add_argument("--csv", type=Path, metavar="OUT", help="default: standard output")
+    output.add_argument("--tlog", type=Path, metavar="OUT", help="the MAVLink frames as a tlog")
     _partial(export)
 
     convert = sub.add_parser(
@@ -140,12 +149,27 @@ def _export(args: argparse.Namespace) -> int:
     from logs.export import export_csv
     from logs.reader import read_log
 
+    name = args.topic or ("mavlink" if args.tlog is not None else None)
+    if name is None:
+        raise ValueError("export needs --topic KEY (or --tlog OUT for the MAVLink frames)")
     with Progress("export") as progress:
         progress.stage("reading")
-        log = read_log(args.file, topics=[args.topic, _short(args.topic)], partial=args.partial,
+        log = read_log(args.file, topics=[name, _short(name)], partial=args.partial,
                        progress=progress.update)  # fmt: skip
-        topic = log.topic(args.topic)
+        topic = log.topic(name)
+        if len(topic) == 0:
+            raise ValueError(f"{args.file}: topic {topic.name!r} has no rows to export (its "
+                             "messages do not decode: no JSON object with a time_us)")  # fmt: skip
         progress.stage("writing")
+        if args.tlog is not None:
+            from logs.tlog_export import write_tlog
+
+            frames = write_tlog(topic, args.tlog)
+            if frames == 0:
+                args.tlog.unlink(missing_ok=True)
+                raise ValueError(f"{args.file}: topic {topic.name!r} has no MAVLink frames")
+            print(f"wrote {frames} frames of {topic.name} to {args.tlog}", file=sys.stderr)
+            return EXIT_OK
         if args.csv is None:
             try:
                 export_csv(topic, sys.stdout)
