@@ -18,7 +18,7 @@ from __future__ import annotations
 import base64
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +63,32 @@ class Waypoint:
     seq: int
     kind: str
     ned_m: tuple[float, float, float] | None  # None: wherever the vehicle is (a landing)
+    radius_m: float = math.nan  # the acceptance radius the autopilot flies to
+
+
+@dataclass(frozen=True)
+class WaypointArrival:
+    """How one waypoint was reached: the one definition of the waypoint error, used by
+    ``quad-logs report`` and the SITL summary alike.
+
+    ``error_m`` (3-D, with ``horizontal_m`` and ``vertical_m``): the true position when
+    the autopilot said "reached item N" against the waypoint as the mission places it in
+    the world: its latitude and longitude, its altitude above the true take-off point,
+    both in the simulator's own frame (truth ``pos_ned_m``). So it includes every error
+    of the vehicle: the estimate's, the control's and that of the home altitude the
+    companion took from GPS. ``estimate_distance_m``: the companion's estimate against
+    the waypoint in its own frame (about its home) at that moment, which is what its
+    acceptance test compares with ``radius_m``: ``within`` is that test. Without truth
+    (an imported log) ``error_m`` is the estimate's distance."""
+
+    seq: int
+    reached_s: float | None  # None: never reached
+    radius_m: float
+    error_m: float
+    horizontal_m: float
+    vertical_m: float
+    estimate_distance_m: float
+    within: bool | None  # None: not reached
 
 
 @dataclass(frozen=True)
@@ -200,7 +226,9 @@ def _waypoints(items: list, home, here_ned_m) -> tuple[Waypoint, ...]:
 
     steps = build_plan(items, home, tuple(here_ned_m))
     return tuple(
-        Waypoint(seq=s.seq, kind=s.kind, ned_m=s.target_ned_m) for s in steps if s.kind in NAV_KINDS
+        Waypoint(seq=s.seq, kind=s.kind, ned_m=s.target_ned_m, radius_m=s.radius_m)
+        for s in steps
+        if s.kind in NAV_KINDS
     )
 
 
@@ -292,7 +320,7 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
     final_seq = nav_seqs[-1] if nav_seqs else None
     legs = metrics.legs(reached_t, reached_seq, spans, final_seq=final_seq)
     leg_reviews = tuple(_leg_review(leg, legs, waypoints, track) for leg in legs)
-    return FlightReview(
+    review = FlightReview(
         log=log,
         home=home,
         home_source=home_source,
@@ -307,6 +335,14 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
         events=tuple(events),
         legs=leg_reviews,
     )
+    # the waypoint error of each leg is the one of waypoint_arrivals
+    errors = {a.seq: (a.reached_s, a.error_m) for a in waypoint_arrivals(review)}
+    legs_with_errors = []
+    for lr in leg_reviews:
+        reached_s, error_m = errors.get(lr.leg.seq, (None, math.nan))
+        same = reached_s is not None and abs(reached_s - lr.leg.end_s) < 1e-6
+        legs_with_errors.append(replace(lr, waypoint_error_m=error_m if same else math.nan))
+    return replace(review, legs=tuple(legs_with_errors))
 
 
 def _mode_event_time(events, before: str | None, after: str, after_s: float, at_s: float):
@@ -341,14 +377,61 @@ def _leg_review(leg: metrics.Leg, legs: list, waypoints, track: Track | None) ->
         at = track.at(np.array([leg.start_s]))[0]
         start_ned = tuple(float(v) for v in at) if np.isfinite(at).all() else None
     inside = (track.t_s >= leg.start_s) & (track.t_s <= leg.end_s)
-    xt_rmse = xt_max = wp_err = nan
+    xt_rmse = xt_max = nan
     if end_ned is not None and start_ned is not None and inside.any():
         ne = track.ned_m[inside, :2]
         xt_rmse = metrics.cross_track_rmse_m(ne, start_ned[:2], end_ned[:2])
         xt_max = metrics.cross_track_max_m(ne, start_ned[:2], end_ned[:2])
-    if end_ned is not None and leg.reached:
-        wp_err = float(metrics.waypoint_errors_m(track.t_s, track.ned_m, [end_ned], [leg.end_s])[0])
-    return LegReview(leg, start_ned, end_ned, xt_rmse, xt_max, wp_err)
+    return LegReview(leg, start_ned, end_ned, xt_rmse, xt_max, nan)  # error: waypoint_arrivals
+
+
+# ------------------------------------------------------------------------- waypoints
+RADIUS_SLACK_M = 0.05  # the estimate interpolated between control steps: about a step's travel
+
+
+def waypoint_arrivals(review: FlightReview) -> tuple[WaypointArrival, ...]:
+    """Each positioned waypoint (``waypoint`` and ``loiter``) of the mission, in order,
+    with how it was reached (``WaypointArrival``); the first "reached item N" counts."""
+    log = review.log
+    reached_t, reached_seq = metrics.reached_items(
+        [e.t_s for e in review.events], [e.text for e in review.events]
+    )
+    first: dict[int, float] = {}
+    for t_s, seq in zip(reached_t, reached_seq, strict=True):
+        first.setdefault(int(seq), float(t_s))
+    points = [w for w in review.waypoints if w.kind in ("waypoint", "loiter") and w.ned_m]
+    truth = log.topic("truth") if log.has("truth") else None
+    true_home = _home_from(truth) if truth is not None else None
+    nan = math.nan
+    out = []
+    for w in points:
+        t = first.get(w.seq)
+        if t is None or review.home is None:
+            out.append(WaypointArrival(w.seq, t, w.radius_m, nan, nan, nan, nan, None))
+            continue
+        estimate_m = nan
+        if review.estimate is not None:
+            at = review.estimate.at(np.array([t]))[0]
+            estimate_m = float(np.linalg.norm(at - np.asarray(w.ned_m)))
+        error = np.full(3, nan)
+        if true_home is not None and "pos_ned_m" in truth:
+            # the waypoint in the world: its lat/lon, its height above the true take-off point
+            lat, lon, _ = ned2geodetic(*w.ned_m, *review.home)
+            north, east, _ = geodetic2ned(lat, lon, true_home[2], *true_home)
+            target = np.array([float(north), float(east), w.ned_m[2]])
+            error = interp(np.array([t]), truth.t_s, np.asarray(truth["pos_ned_m"], float))[0]
+            error = error - target
+        elif review.estimate is not None:
+            error = review.estimate.at(np.array([t]))[0] - np.asarray(w.ned_m)
+        within = None
+        if math.isfinite(estimate_m):
+            within = bool(estimate_m <= w.radius_m + RADIUS_SLACK_M)
+        out.append(WaypointArrival(
+            seq=w.seq, reached_s=t, radius_m=w.radius_m,
+            error_m=float(np.linalg.norm(error)), horizontal_m=float(np.hypot(*error[:2])),
+            vertical_m=float(error[2]), estimate_distance_m=estimate_m, within=within,
+        ))  # fmt: skip
+    return tuple(out)
 
 
 # --------------------------------------------------------------------------- metrics
@@ -471,6 +554,19 @@ def flight_metrics(review: FlightReview, *, settle_s: float = ATTITUDE_SETTLE_S)
     out["failsafes"] = [
         {"t_s": f.t_s, "name": f.name, "text": f.text}
         for f in metrics.failsafes([e.t_s for e in review.events], [e.text for e in review.events])
+    ]
+    out["waypoint_arrivals"] = [
+        {
+            "seq": a.seq,
+            "reached_s": a.reached_s,
+            "radius_m": a.radius_m,
+            "error_m": a.error_m,
+            "horizontal_m": a.horizontal_m,
+            "vertical_m": a.vertical_m,
+            "estimate_distance_m": a.estimate_distance_m,
+            "within": a.within,
+        }
+        for a in waypoint_arrivals(review)
     ]
     out["mission_source"] = review.mission_source or None
     out["waypoints"] = [

@@ -19,11 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import LogError
-from core.geodesy import geodetic2ned, ned2geodetic
 from core.mission.model import NAV_LOITER_TIME, NAV_WAYPOINT, Mission
 from logs import metrics
-from logs.reader import FlightLog, read_log
-from logs.review import FlightReview, flight_metrics, review_flight
+from logs.reader import read_log
+from logs.review import FlightReview, flight_metrics, review_flight, waypoint_arrivals
 from sitl.run import RunConfig, VehicleOutcome
 
 REPORT_TIMEOUT_S = 300.0
@@ -59,37 +58,22 @@ def mission_waypoints(mission: Mission) -> list[MissionWaypoint]:
     ]
 
 
-def arrival_errors_m(log: FlightLog, waypoints: list[MissionWaypoint]) -> list[float | None]:
-    """3-D distance from the true position to each waypoint when the companion reported it
-    reached (None if it never did).
-
-    In the simulator's own frame: truth ``pos_ned_m`` is about the take-off point on the
-    ground, and so is a waypoint's altitude above home. (``logs.review`` puts truth about
-    the companion's home, whose altitude comes from GPS and may be metres off; that error
-    would show in every vertical comparison.)
-    """
-    if not (log.has("truth") and log.has("event")):
-        return [None] * len(waypoints)
-    truth = log.topic("truth")
-    ned = np.asarray(truth["pos_ned_m"], dtype=float)
-    lla = np.column_stack([truth["lat_deg"], truth["lon_deg"], truth["alt_msl_m"]])
-    good = np.flatnonzero(np.isfinite(ned).all(axis=1) & np.isfinite(lla).all(axis=1))
-    if not len(good):
-        return [None] * len(waypoints)
-    i = good[0]
-    home = ned2geodetic(-ned[i, 0], -ned[i, 1], -ned[i, 2], *lla[i])
-    targets = []
+def arrival_figures(review: FlightReview, waypoints: list[MissionWaypoint]) -> dict:
+    """Per mission waypoint, in the order of ``waypoints``: the arrival error and whether
+    the autopilot's test passed, from ``logs.review.waypoint_arrivals`` (the one
+    definition, the same as ``quad-logs report``'s; None where it was not reached)."""
+    arrivals = {a.seq: a for a in waypoint_arrivals(review)}
+    errors, estimate, within = [], [], []
     for w in waypoints:
-        north, east, _ = geodetic2ned(w.lat_deg, w.lon_deg, float(home[2]), *home)
-        targets.append((float(north), float(east), -w.alt_above_home_m))
-    events = log.topic("event")
-    reached_t, reached_seq = metrics.reached_items(events.t_s, [str(x) for x in events["text"]])
-    first = {}
-    for t_s, seq in zip(reached_t, reached_seq, strict=True):
-        first.setdefault(int(seq), float(t_s))
-    times = [first.get(w.seq, math.nan) for w in waypoints]
-    errors = metrics.waypoint_errors_m(truth.t_s, ned, targets, times)
-    return [_finite(float(e)) for e in errors]
+        a = arrivals.get(w.seq)
+        errors.append(_finite(a.error_m) if a is not None else None)
+        estimate.append(_finite(a.estimate_distance_m) if a is not None else None)
+        within.append(a.within if a is not None else None)
+    return {
+        "waypoint_errors_m": errors,
+        "waypoint_estimate_distances_m": estimate,
+        "waypoint_within": within,
+    }
 
 
 def log_report(log_path: Path, mission_path: Path, out_dir: Path) -> tuple[Path | None, str | None]:
@@ -166,7 +150,7 @@ def _log_figures(review: FlightReview, waypoints: list[MissionWaypoint]) -> dict
         "gps_h_rmse_m": position.get("gps_h_rmse_m"),
         "cross_track_max_m": float(cross_track.max()) if cross_track.size else None,
         "cross_track_rmse_m": _finite(metrics.rmse(cross_track)),
-        "waypoint_errors_m": arrival_errors_m(log, waypoints),
+        **arrival_figures(review, waypoints),
         "waypoints_reached": sorted({int(s) for s in reached_seq}),
         "failsafes": [f["name"] for f in figures["failsafes"]],
         "failsafe_times_s": [round(f["t_s"] + t0_s, 3) for f in figures["failsafes"]],
@@ -215,6 +199,8 @@ def vehicle_summary(
         "waypoint_seqs": [w.seq for w in waypoints],
         "waypoint_radii_m": [w.radius_m for w in waypoints],
         "waypoint_errors_m": [None] * len(waypoints),
+        "waypoint_estimate_distances_m": [None] * len(waypoints),
+        "waypoint_within": [None] * len(waypoints),
         "waypoints_reached": [],
         "failsafes": [],
         "failsafe_times_s": [],
@@ -365,15 +351,27 @@ def report_markdown(summaries: list[dict], *, processes: list[str]) -> str:
     lines = ["# SITL run", ""]
     for summary in summaries:
         lines += ["```", *summary_lines(summary), "```", ""]
-        lines += ["| waypoint | radius (m) | arrival error (m) | within |", "|---|---|---|---|"]
-        for seq, radius, error in zip(
+        lines += [
+            "| waypoint | radius (m) | true arrival error (m) | estimate's distance (m) "
+            "| within (the autopilot's test) |",
+            "|---|---|---|---|---|",
+        ]
+        for seq, radius, error, distance, within in zip(
             summary["waypoint_seqs"],
             summary["waypoint_radii_m"],
             summary["waypoint_errors_m"],
+            summary["waypoint_estimate_distances_m"],
+            summary["waypoint_within"],
             strict=True,
         ):
-            within = "-" if error is None else ("yes" if error <= radius else "no")
-            lines.append(f"| {seq} | {radius:g} | {_number(error)} | {within} |")
+            ok = "-" if within is None else ("yes" if within else "no")
+            lines.append(f"| {seq} | {radius:g} | {_number(error)} | {_number(distance)} | {ok} |")
+        lines += [
+            "",
+            "The true arrival error is the true position against the waypoint in the world "
+            "when the autopilot said it was reached; the autopilot tests its own estimate "
+            "against the radius (logs.review.WaypointArrival).",
+        ]
         lines.append("")
     lines += ["Process output: " + ", ".join(f"`{name}`" for name in processes), ""]
     lines += ["```json", json.dumps(summaries, indent=2, default=str), "```", ""]

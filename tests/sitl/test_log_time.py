@@ -69,6 +69,14 @@ def test_the_mcap_spans_the_simulated_flight_not_the_recorders_wall_clock(lockst
     assert report.returncode == 0, report.stderr
     metrics = json.loads((path.parent / "rep" / "metrics.json").read_text())
     assert metrics["duration_s"] == pytest.approx(info["duration_s"], rel=0.01)
+    # one waypoint error: the report (mission from the log's MAVLink frames) and the run's
+    # summary (mission from the file) give the same numbers, and the autopilot's own test
+    # passed at every waypoint of the completed mission
+    report_errors = {a["seq"]: a["error_m"] for a in metrics["waypoint_arrivals"]}
+    assert [report_errors[seq] for seq in summary["waypoint_seqs"]] == pytest.approx(
+        summary["waypoint_errors_m"], abs=1e-9
+    )
+    assert summary["waypoint_within"] == [True] * len(summary["waypoint_seqs"])
 
 
 def test_every_gps_fix_is_in_the_foxglove_gps_channel_at_its_own_time(lockstep_flight):
