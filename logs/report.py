@@ -1,5 +1,11 @@
-"""``quad-logs report``: one flight log -> ``report.html`` (self-contained: the figures
-are embedded) with the same figures as PNG files beside it, and ``metrics.json``.
+"""``quad-logs report``: one flight log -> ``report.html``, ``metrics.json`` and PNG figures.
+
+``report.html`` is interactive and self-contained: Plotly figures (logs/plots.py; zoom,
+pan, hover) with plotly.js embedded once, so it opens offline; the summary, metrics,
+waypoint arrivals, legs, software versions, parameters and events as tables. Plotly
+rather than Bokeh (Flight Review's): one Python call gives a figure with hover and zoom
+and its offline page, subplots share their time axis, and no server is needed. The
+matplotlib PNGs (logs/figures.py) are written beside it, for documents.
 
 metrics.json (``logs.review.flight_metrics``; NaN becomes null):
 - ``attitude_rmse_deg``: roll/pitch/yaw RMSE of the estimate against truth (yaw wrapped),
@@ -17,7 +23,6 @@ metrics.json (``logs.review.flight_metrics``; NaN becomes null):
 
 from __future__ import annotations
 
-import base64
 import html
 import io
 import json
@@ -70,7 +75,7 @@ def write_report(
     metrics_path = out_dir / "metrics.json"
     metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
     html_path = out_dir / "report.html"
-    html_path.write_text(_html(log, review, metrics, figures))
+    html_path.write_text(_html(log, review, metrics, _plots(review, progress)))
     return ReportResult(
         html_path=html_path,
         metrics_path=metrics_path,
@@ -105,6 +110,38 @@ def _draw(review: FlightReview, out_dir: Path, progress) -> list[tuple[str, str,
     return drawn
 
 
+def _plots(review: FlightReview, progress) -> list[tuple[str, str, str]]:
+    """(name, title, HTML div) of every interactive figure the log has data for."""
+    from logs.plots import PLOTS
+
+    out = []
+    for name, title, draw in PLOTS:
+        if progress is not None:
+            progress.stage(f"plot {name}")
+        fig = draw(review)
+        if fig is not None:
+            div = fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"plot_{name}",
+                              config={"displaylogo": False, "responsive": True})  # fmt: skip
+            out.append((name, title, div))
+    return out
+
+
+def software_versions(log: FlightLog) -> list[list[str]]:
+    """(record, software version) from the recorder's and each publisher's metadata."""
+    return [[name, values["software_version"]] for name, values in log.metadata.items()
+            if "software_version" in values]  # fmt: skip
+
+
+def parameters(log: FlightLog) -> list[list[str]]:
+    """(source, name, value) of every parameter the publishers announced (meta)."""
+    rows = []
+    for name, values in sorted(log.metadata.items()):
+        for key, value in sorted(values.items()):
+            if key.startswith("parameters."):
+                rows.append([name.removeprefix("meta/"), key.removeprefix("parameters."), value])
+    return rows
+
+
 def _number(value, digits: int = 3) -> str:
     if value is None:
         return "-"
@@ -121,7 +158,9 @@ def _table(headers: list[str], rows: list[list]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _html(log: FlightLog, review: FlightReview, metrics: dict, figures) -> str:
+def _html(log: FlightLog, review: FlightReview, metrics: dict, plots) -> str:
+    from plotly.offline import get_plotlyjs
+
     esc = html.escape
     summary = [
         ["file", str(log.path)],
@@ -159,14 +198,24 @@ def _html(log: FlightLog, review: FlightReview, metrics: dict, figures) -> str:
         for leg in metrics["legs"]
     ]
     events = [[e.t_s, e.severity, e.source, e.text] for e in review.events[:MAX_EVENT_ROWS]]
+    arrivals = [[a["seq"], a["reached_s"], a["radius_m"], a["error_m"], a["horizontal_m"],
+                 a["vertical_m"], a["estimate_distance_m"],
+                 "-" if a["within"] is None else ("yes" if a["within"] else "no")]
+                for a in metrics["waypoint_arrivals"]]  # fmt: skip
+    modes = [[c.t_s, c.label, c.mode, "yes" if c.armed else "no"] for c in review.mode_changes]
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>Flight review: {esc(log.path.name)}</title>",
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
         "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #ccc;"
-        "padding:2px 8px;text-align:left}img{max-width:100%}</style></head><body>",
+        "padding:2px 8px;text-align:left}img{max-width:100%}"
+        "details{margin:0.5em 0}</style>",
+        f"<script type='text/javascript'>{get_plotlyjs()}</script></head><body>",
         f"<h1>Flight review: {esc(log.path.name)}</h1>",
         _table(["", ""], summary),
+        "<p>Figures: " + " | ".join(f"<a href='#{n}'>{esc(t)}</a>" for n, t, _ in plots) + "</p>",
+        "<h2>Software</h2>",
+        _table(["record", "software version"], software_versions(log)),
         "<h2>Metrics</h2>",
         _table(["metric", "value"], numbers),
         "<h2>Legs</h2>",
@@ -175,11 +224,22 @@ def _html(log: FlightLog, review: FlightReview, metrics: dict, figures) -> str:
              "cross-track max [m]", "waypoint error [m]"],
             legs,
         ) if legs else "<p>No legs (no mission mode or no \"reached item\" events).</p>",
+        "<h2>Waypoint arrivals</h2>",
+        "<p>True error: the true position when the autopilot said \"reached\", against the "
+        "waypoint in the world; the autopilot tests its estimate's distance against the "
+        "radius (within).</p>",
+        _table(["item", "reached [s]", "radius [m]", "true error [m]", "horizontal [m]",
+                "vertical [m]", "estimate's distance [m]", "within"], arrivals)
+        if arrivals else "<p>No positioned waypoints.</p>",
+        "<h2>Modes</h2>",
+        _table(["t [s]", "mode (ground station)", "mode (companion)", "armed"], modes)
+        if modes else "<p>No mode samples.</p>",
     ]  # fmt: skip
-    for name, title, _, png in figures:
-        data = base64.b64encode(png).decode("ascii")
-        parts.append(f"<h2 id='{name}'>{esc(title)}</h2><img alt='{name}' "
-                     f"src='data:image/png;base64,{data}'>")  # fmt: skip
+    for name, title, div in plots:
+        parts.append(f"<h2 id='{name}'>{esc(title)}</h2>{div}")
+    params = parameters(log)
+    parts.append(f"<h2>Parameters</h2><details><summary>{len(params)} parameters</summary>"
+                 + _table(["source", "name", "value"], params) + "</details>")  # fmt: skip
     parts.append("<h2>Events</h2>")
     parts.append(_table(["t [s]", "severity", "source", "text"], events) if events else
                  "<p>No events.</p>")  # fmt: skip

@@ -29,6 +29,7 @@ from logs.reader import FlightLog, angle_error_deg, interp, interp_angle_deg
 
 REVIEW_TOPICS = (
     "truth",
+    "sensors/imu",
     "estimate/attitude",
     "estimate/position",
     "sensors/gps",
@@ -96,6 +97,7 @@ class ModeChange:
     t_s: float
     mode: str
     armed: bool
+    label: str = ""  # the name a ground station shows (ArduCopter's, from the HEARTBEATs)
 
 
 @dataclass(frozen=True)
@@ -297,6 +299,7 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
         spans = metrics.mission_intervals(
             [c.t_s for c in modes], [c.mode for c in modes], end_s=log.duration_s
         )
+    modes = _ground_station_names(log, modes)
     items: list = []
     mission_source = ""
     if log.has("mavlink"):
@@ -343,6 +346,57 @@ def review_flight(log: FlightLog, *, mission=None, mission_name: str = "") -> Fl
         same = reached_s is not None and abs(reached_s - lr.leg.end_s) < 1e-6
         legs_with_errors.append(replace(lr, waypoint_error_m=error_m if same else math.nan))
     return replace(review, legs=tuple(legs_with_errors))
+
+
+def mavlink_messages(log: FlightLog, names: set[str]) -> list[tuple[float, str, object]]:
+    """(t_s, direction, pymavlink message) of the frames named ``names`` on the
+    ``mavlink`` channel, decoded from the raw frames (older logs carry no fields)."""
+    if not log.has("mavlink"):
+        return []
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    topic = log.topic("mavlink")
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    n = len(topic)
+    kinds = topic.get("msg_name", np.full(n, "", dtype=object))
+    directions = topic.get("direction", np.full(n, "", dtype=object))
+    out = []
+    for t, kind, direction, data in zip(topic.t_s, kinds, directions, topic["data_b64"],
+                                        strict=True):  # fmt: skip
+        if kind not in names:
+            continue
+        try:
+            messages = parser.parse_buffer(base64.b64decode(str(data))) or []
+        except (ValueError, TypeError, mavlink.MAVError):
+            continue
+        out += [(float(t), str(direction), m) for m in messages if m.get_type() in names]
+    return out
+
+
+def _ground_station_names(log: FlightLog, modes: list[ModeChange]) -> list[ModeChange]:
+    """Each mode labelled as a ground station shows it: the ArduCopter name (pymavlink's
+    COPTER_MODE enum) of the HEARTBEAT custom_mode the vehicle sent next in that mode (the
+    most common such name for each of the companion's names), else the name upper-cased."""
+    from collections import Counter
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    names_by_number = {number: entry.name.removeprefix("COPTER_MODE_")
+                       for number, entry in mavlink.enums["COPTER_MODE"].items()}  # fmt: skip
+    beats = [(t, m) for t, d, m in mavlink_messages(log, {"HEARTBEAT"}) if d != "rx"]
+    beats = [(t, m) for t, m in beats if m.type != 6]  # not a ground station's own
+    times = np.array([t for t, _ in beats])
+    seen: dict[str, Counter] = {}
+    for k, change in enumerate(modes):
+        end = modes[k + 1].t_s if k + 1 < len(modes) else math.inf
+        i = int(np.searchsorted(times, change.t_s, side="right")) if len(times) else 0
+        if i < len(times) and times[i] < end:
+            number = int(beats[i][1].custom_mode)
+            name = names_by_number.get(number, f"MODE_{number}")
+            seen.setdefault(change.mode, Counter())[name] += 1
+    names = {mode: counts.most_common(1)[0][0] for mode, counts in seen.items()}
+    return [replace(c, label=names.get(c.mode, c.mode.upper())) for c in modes]
 
 
 def _mode_event_time(events, before: str | None, after: str, after_s: float, at_s: float):

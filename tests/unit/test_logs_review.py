@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import signal
 import socket
 import subprocess
@@ -23,6 +24,7 @@ from core.errors import TruncatedLogError
 from logs import metrics
 from logs.cli import main
 from logs.flight_file import FlightFile
+from logs.plots import PLOTS
 from logs.reader import angle_error_deg, interp_angle_deg, read_log, wrap_deg
 from logs.tlog import write_tlog
 
@@ -77,8 +79,15 @@ def test_report_draws_every_figure_as_png_and_embeds_them_in_one_html_page(repor
     for name in FIGURES:
         assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     page = (out / "report.html").read_text()
-    assert page.count("src='data:image/png;base64,") == len(FIGURES)
+    # interactive: one Plotly div per figure the demo log has data for (no SYS_STATUS, no IMU
+    # samples: no battery, no vibration), plotly.js inline once, nothing fetched elsewhere
+    drawn = [name for name, _, _ in PLOTS if name not in ("battery", "vibration")]  # no IMU
+    assert all(f'id="plot_{name}"' in page for name in drawn), drawn
+    assert page.count("<script type='text/javascript'>") == 1 and "plotly.js v" in page
+    rest = page.split("<script type='text/javascript'>", 1)[0] + page.split("</script>", 1)[1]
+    assert not re.search(r"<(script|link|img)[^>]*\b(src|href)=", rest)  # nothing fetched
     assert "FAILSAFE gcs" in page and "reached item 2" in page
+    assert "Waypoint arrivals" in page and "Parameters" in page and "software version" in page
 
 
 def test_attitude_rmse_is_that_of_the_known_error_through_the_yaw_wrap(report, known):
