@@ -29,6 +29,15 @@ class SchemaSpec:
     message_encoding: str = MessageEncoding.JSON
 
 
+def foxglove_spec(name: str) -> SchemaSpec:
+    """The foxglove-sdk's schema (protobuf) of a derived ``foxglove/*`` channel."""
+    from logs.foxglove import foxglove_schema
+
+    schema = foxglove_schema(name)
+    return SchemaSpec(name=schema.name, data=schema.data, encoding=schema.encoding,
+                      message_encoding=schema.encoding)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class FlightFileSummary:
     path: Path

@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 from core import bus, schemas
 from core.errors import LogFileError, StorageError
 from logs import foxglove
-from logs.flight_file import FlightFile, SchemaSpec
+from logs.flight_file import FlightFile, SchemaSpec, foxglove_spec
 
 ULOG_MAGIC = b"ULog\x01\x12\x35"
 DATAFLASH_HEAD = b"\xa3\x95\x80"  # record head (A3 95) of the first record, an FMT (128)
@@ -105,10 +105,7 @@ class ImportWriter:
             for t in schemas.TOPICS.values()
         }
         self._fox = foxglove.FoxgloveDeriver(min_interval_ns=20_000_000)  # 50 Hz
-        self._fox_specs = {
-            name: SchemaSpec(name=name, data=foxglove.foxglove_schema_bytes(name))
-            for name in foxglove.FOXGLOVE_SCHEMAS
-        }
+        self._fox_specs = {name: foxglove_spec(name) for name in foxglove.FOXGLOVE_TYPES}
         self.source = Path(source)
         self.vehicle_id = VEHICLE_ID  # an importer may name the vehicle before writing
 
@@ -122,7 +119,7 @@ class ImportWriter:
         counts[topic] = counts.get(topic, 0) + 1
         for derived in self._fox.derive(topic, {"time_us": time_us, **payload}, time_us * 1000):
             spec = self._fox_specs[derived.schema_name]
-            self.file.write(derived.topic, spec, bus.json_bytes(derived.message), time_us * 1000)
+            self.file.write(derived.topic, spec, derived.message.encode(), time_us * 1000)
 
     def meta(self, time_us: int, parameters: dict, *, source: str | None = None) -> None:
         values = {"source": source or f"quad-logs convert ({self.result.kind})",

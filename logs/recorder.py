@@ -26,7 +26,13 @@ import zenoh
 
 from core import bus, schemas
 from logs import foxglove
-from logs.flight_file import COMPRESSIONS, FlightFile, FlightFileSummary, SchemaSpec
+from logs.flight_file import (
+    COMPRESSIONS,
+    FlightFile,
+    FlightFileSummary,
+    SchemaSpec,
+    foxglove_spec,
+)
 
 _BATCH = 1000  # samples written between checks of the flush clock
 _IDLE_SLEEP_S = 0.002  # wait between looks at an empty queue
@@ -103,13 +109,6 @@ def _schema_spec(schema_id: str) -> SchemaSpec:
     return SchemaSpec(name=schema_id, data=topic_schema.json_schema_bytes())
 
 
-def _foxglove_spec(name: str) -> SchemaSpec:
-    """The foxglove-sdk's schema (protobuf) of a derived channel."""
-    schema = foxglove.foxglove_schema(name)
-    return SchemaSpec(name=schema.name, data=schema.data, encoding=schema.encoding,
-                      message_encoding=schema.encoding)  # fmt: skip
-
-
 @dataclass
 class _Vehicle:
     file: FlightFile
@@ -138,7 +137,7 @@ class Recorder:
         self._vehicles: dict[str, _Vehicle] = {}
         self._finished: list[FlightFileSummary] = []
         self._schema_specs: dict[str, SchemaSpec] = {}
-        self._fox_specs = {name: _foxglove_spec(name) for name in foxglove.FOXGLOVE_TYPES}
+        self._fox_specs = {name: foxglove_spec(name) for name in foxglove.FOXGLOVE_TYPES}
         self._next_flush_ns = 0
         self.received = 0
         self.rejected = 0
