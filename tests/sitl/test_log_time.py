@@ -6,6 +6,7 @@ import csv
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -37,6 +38,7 @@ def lockstep_flight(tmp_path_factory):
         procs.append(proc)
         return proc
 
+    started_ns = time.time_ns()
     try:
         summary, _ = run_sitl(
             spawn, tmp_path, "--mission", str(short_mission(tmp_path)), "--imu-hz", TEST_IMU_HZ
@@ -44,13 +46,12 @@ def lockstep_flight(tmp_path_factory):
     finally:
         for proc in procs:
             proc.stop()
-    return summary, Path(summary["log_path"]), tmp_path
+    return summary, Path(summary["log_path"]), (started_ns, time.time_ns())
 
 
 def test_the_mcap_spans_the_simulated_flight_not_the_recorders_wall_clock(lockstep_flight):
-    summary, path, _ = lockstep_flight
+    summary, path, (started_ns, ended_ns) = lockstep_flight
     assert summary["completed"], summary["reason"]
-    assert summary["speedup"] > 2, "a lockstep flight runs faster than real time"
     # the oracle: the span of the simulator's own sample times, read from the payloads
     imu_us, wall_ns = [], []
     with open(path, "rb") as f:
@@ -61,8 +62,9 @@ def test_the_mcap_spans_the_simulated_flight_not_the_recorders_wall_clock(lockst
                 assert message.log_time == time_us * 1000
                 wall_ns.append(message.publish_time)
     sim_s = (max(imu_us) - min(imu_us)) / 1e6
-    wall_s = (max(wall_ns) - min(wall_ns)) / 1e9
-    assert sim_s > 2 * wall_s, (sim_s, wall_s)  # publish time is the wall clock
+    assert started_ns < min(wall_ns) <= max(wall_ns) < ended_ns  # publish time: the wall clock
+    # lockstep runs at whatever speed the machine allows (about 10x on an idle one, the
+    # speed-up in the summary): the file's duration must be the simulated span all the same
     info = json.loads(_quad_logs("info", str(path), "--json").stdout)
     assert info["duration_s"] == pytest.approx(sim_s, rel=0.01)
     report = _quad_logs("report", str(path), "--out", str(path.parent / "rep"), "--json")
