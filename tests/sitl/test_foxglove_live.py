@@ -124,9 +124,14 @@ def test_a_websocket_client_gets_location_fixes_and_transforms_while_a_vehicle_f
     url = up.wait_for(r"Foxglove live view (ws://127\.0\.0\.1:\d+)", timeout_s=120)[1]
     assert url == f"ws://127.0.0.1:{port}"
     gcs_port = up.wait_for(r"udpin:127\.0\.0\.1:(\d+) \(send first", timeout_s=10)[1]
-    fly = spawn(python_module("gcs.cli", "--connect", f"udpout:127.0.0.1:{gcs_port}", "fly",
-                              str(short_mission(tmp_path))))  # fmt: skip
-    time.sleep(3.0)  # the upload and the take-off begin
+    mission = str(short_mission(tmp_path))
+    deadline = time.monotonic() + 90
+    while True:  # until the vehicle has a position: before it, fly refuses the mission
+        fly = spawn(python_module("gcs.cli", "--connect", f"udpout:127.0.0.1:{gcs_port}", "fly",
+                                  mission))  # fmt: skip
+        time.sleep(3.0)  # the upload and the take-off begin
+        if fly.popen.poll() is None or time.monotonic() > deadline:
+            break
     received = asyncio.run(_clients(url))
     fly.stop()
     up.popen.send_signal(signal.SIGINT)
@@ -139,7 +144,7 @@ def test_a_websocket_client_gets_location_fixes_and_transforms_while_a_vehicle_f
     children = {t[2]["childFrameId"] for t in transforms}
     assert {"base_link_truth", "base_link_estimate"} <= children
     missions = received["foxglove/mission"]  # sent again every second; the last upload's
-    assert missions, "no mission on foxglove/mission"
+    assert missions, f"no mission on foxglove/mission; quad-gcs fly said:\n{fly.output[-1500:]}"
     features = json.loads(missions[-1][2]["geojson"])["features"]
     assert features[-1]["geometry"]["type"] == "LineString" and len(features) >= 4
 
