@@ -19,7 +19,7 @@ from typing import TextIO
 
 import numpy as np
 
-from logs.reader import TopicData
+from logs.flight_log import TopicData
 
 
 def component_names(field: str, width: int) -> list[str]:

@@ -3,7 +3,7 @@
 Used by ``quad-logs report`` and by the SITL harness's summary. Conventions: positions
 NED in metres, ``*_ne_m`` arrays are (N, 2) north/east, ``*_ned_m`` (N, 3); angles in
 degrees, roll/pitch/yaw columns; times in seconds. Arrays passed together are aligned
-sample for sample (``logs.reader.interp`` does that); rows with a NaN anywhere are left
+sample for sample (``logs.flight_log.interp`` does that); rows with a NaN anywhere are left
 out of every statistic, and a statistic over no rows is NaN.
 
 RMSE is the report's (4.20): sqrt(mean(e^2)).

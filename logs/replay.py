@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from logs import metrics
-from logs.reader import FlightLog, UnknownTopicError, angle_error_deg, interp_angle_deg
+from logs.flight_log import FlightLog, UnknownTopicError, angle_error_deg, interp_angle_deg
 
 CALIBRATION_S = 2.0  # companion/pipeline.py GYRO_CAL_S (19.2)
 SETTLE_S = 3.0  # companion/pipeline.py CONVERGE_S

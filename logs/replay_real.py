@@ -35,7 +35,7 @@ from companion.attitude import DEFAULT_ESTIMATOR
 from companion.estimation import CONVERGE_S, GYRO_CAL_S, Estimation
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
 from core.geodesy import geodetic2ned
-from logs.reader import FlightLog, UnknownTopicError, wrap_deg
+from logs.flight_log import FlightLog, UnknownTopicError, wrap_deg
 
 DIVERGED_TILT_DEG = 30.0
 DIVERGED_H_M = 100.0

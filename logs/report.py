@@ -30,7 +30,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from logs.reader import FlightLog, read_log
+from logs.flight_log import FlightLog
+from logs.reader import read_log
 from logs.review import REVIEW_TOPICS, FlightReview, flight_metrics, review_flight
 
 MAX_EVENT_ROWS = 1000

@@ -25,7 +25,7 @@ import numpy as np
 
 from core.geodesy import geodetic2ned, ned2geodetic
 from logs import metrics
-from logs.reader import FlightLog, angle_error_deg, interp, interp_angle_deg
+from logs.flight_log import FlightLog, angle_error_deg, interp, interp_angle_deg
 
 REVIEW_TOPICS = (
     "truth",

@@ -189,7 +189,7 @@ def _export(args: argparse.Namespace) -> int:
 
 def _short(key: str) -> str:
     """``quad/<vehicle>/sensors/imu`` -> ``sensors/imu`` (a topic name stays as it is)."""
-    from logs.reader import topic_of_channel
+    from logs.flight_log import topic_of_channel
 
     return topic_of_channel(key)[1]
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import StorageError
-from logs.reader import TopicData
+from logs.flight_log import TopicData
 
 _TIME = struct.Struct(">Q")
 

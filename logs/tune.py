@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from logs import metrics
-from logs.reader import FlightLog, UnknownTopicError, angle_error_deg, interp_angle_deg
+from logs.flight_log import FlightLog, UnknownTopicError, angle_error_deg, interp_angle_deg
 from logs.replay import (
     CalibratedImu,
     calibrated_imu,

@@ -15,7 +15,8 @@ import numpy as np
 
 from core.geodesy import geodetic2ned
 from core.mission.files import write_mission
-from logs.reader import FlightLog, interp, read_log
+from logs.flight_log import FlightLog, interp
+from logs.reader import read_log
 from sitl import api
 from sitl.missions import mission_from_ne
 

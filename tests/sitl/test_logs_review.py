@@ -24,8 +24,9 @@ from core.errors import TruncatedLogError
 from logs import metrics
 from logs.cli import main
 from logs.flight_file import FlightFile
+from logs.flight_log import angle_error_deg, interp_angle_deg, wrap_deg
 from logs.plots import PLOTS
-from logs.reader import angle_error_deg, interp_angle_deg, read_log, wrap_deg
+from logs.reader import read_log
 from logs.tlog import write_tlog
 
 KNOWN = DemoFlight(include_imu=False, failsafe_at_s=40.0)
