@@ -40,8 +40,8 @@ sys.path.insert(0, str(REPO))
 
 from companion.attitude.settings import DEFAULT_ESTIMATOR  # noqa: E402
 from sitl import api  # noqa: E402
+from sitl.stack import ESTIMATORS  # noqa: E402
 
-ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")
 TARGET_SPEEDUP_250HZ = 20.0
 PROFILED = ("sim", "companion", "recorder")
 TOP_FUNCTIONS = 12

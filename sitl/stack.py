@@ -20,6 +20,7 @@ import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from companion.attitude import ESTIMATORS as companion_estimators
 from companion.attitude.settings import DEFAULT_ESTIMATOR  # noqa: F401 (quad-sitl's default)
 from core.mission.files import read_mission, write_mission
 from gcs.relay import RelayConfig, UdpRelay
@@ -33,7 +34,7 @@ PROFILES = ("modern", "real", "seed")  # the simulator's sensor and GPS profiles
 # The companion's position filter knows the receivers it is tuned for; the simulator's
 # real receiver is a modern one as a real vehicle carries it (docs/SITL.md).
 COMPANION_GPS_TUNING = {"modern": "modern", "real": "modern", "seed": "seed"}
-ESTIMATORS = ("cf1", "cf2", "ekf", "kinematic_kf", "static_kf")  # companion.attitude
+ESTIMATORS = tuple(sorted(companion_estimators))  # the names quad-companion takes
 FAST_CLOCK_PARAMS = {
     # When the vehicle's clock runs faster than the ground station's (lockstep, --speed
     # above 1), its 10 s idle auto-disarm would fire between quad-gcs fly's "armed" and
