@@ -38,7 +38,8 @@ ARM_TRIES = 3
 ARM_RETRY_S = 5.0  # simulated seconds between tries
 AUTOSTART_GRACE_S = 60.0  # simulated seconds after autostart_s for the vehicle to arm
 SILENCE_WAIT_S = 20.0  # wall seconds for the simulator to report a killed companion
-RUN_ON_S = 3.0  # wall seconds the simulator runs on after that, for the log to show it
+RUN_ON_SIM_S = 2.0  # simulated seconds the simulator runs on after that, for the log to show it
+RUN_ON_WAIT_S = 20.0  # wall seconds at most for those (a loaded machine runs behind real time)
 KEEPER_GRACE_S = 3.0  # wall seconds for the keeper to hear "complete" after the landing
 SIM_SILENCE = "no actuator answer"
 SIM_BEHIND = re.compile(r"fell at most ([0-9.]+) s \(wall\) behind")  # sim.link, real time
@@ -116,6 +117,7 @@ class VehicleFlight:
         self.keeper: LinkKeeper | None = None
         self._flight_start: tuple[float, float] | None = None  # (wall, sim)
         self._state_since_wall = time.monotonic()
+        self._state_since_sim_s = self.sim_time_s
         self._landed_seen_wall: float | None = None
         self.state = "waiting"
         self._usage0: dict[str, dict | None] = {}
@@ -155,6 +157,7 @@ class VehicleFlight:
     def _enter(self, state: str) -> None:
         self.state = state
         self._state_since_wall = time.monotonic()
+        self._state_since_sim_s = self.sim_time_s
 
     def _finish(self, *, completed: bool, reason: str) -> None:
         self.outcome.completed = completed
@@ -228,7 +231,10 @@ class VehicleFlight:
                     return
                 if time.monotonic() - self._state_since_wall <= SILENCE_WAIT_S:
                     return
-            elif time.monotonic() - self._state_since_wall <= RUN_ON_S:
+            elif (
+                self.sim_time_s - self._state_since_sim_s < RUN_ON_SIM_S
+                and time.monotonic() - self._state_since_wall <= RUN_ON_WAIT_S
+            ):
                 return
             self._finish(
                 completed=False,
