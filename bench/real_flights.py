@@ -15,8 +15,10 @@ Datasets:
   broad_dataset, written as an imported log (gyro with the bias it removed put back, so
   the companion's calibration sees the raw gyro; magnetometer uT -> gauss; reference
   the optical truth, sensor -> NED), compared over the trial's movement phase.
-The companion calibrates its gyro over the first 2 s whatever the vehicle does then;
-the qdr files start in flight, so their figures show what that costs.
+The companion takes its gyro bias from the first 2 s only if they test as rest; the
+qdr files start in flight, so it learns the bias there. The qdr logs carry the RTK
+track degraded to a GPS (logs/datasets.py); ``tilt-al`` is the tilt after a constant
+alignment of the sensor to the reference (the qdr target's metric).
 """
 
 from __future__ import annotations
@@ -41,8 +43,8 @@ from logs.reader import read_log  # noqa: E402
 from logs.replay_real import TOPICS, replay_real  # noqa: E402
 
 REAL_DIR = SHARED / "data" / "real"
-KEYS = ("tilt_rmse_deg", "yaw_rmse_deg", "yaw_rmse_offset_removed_deg", "h_rmse_m",
-        "gps_h_rmse_m")  # fmt: skip
+KEYS = ("tilt_rmse_deg", "tilt_rmse_aligned_deg", "yaw_rmse_deg",
+        "yaw_rmse_offset_removed_deg", "h_rmse_m", "gps_h_rmse_m")  # fmt: skip
 
 
 def real_sources() -> list[tuple[str, Path]]:
@@ -96,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     estimators = args.estimators.split(",")
     rows = []
-    header = (f"{'dataset':<24}{'estimator':<14}{'tilt':>8}{'yaw':>8}{'yaw-off':>9}"
+    header = (f"{'dataset':<24}{'estimator':<14}{'tilt':>8}{'tilt-al':>8}{'yaw':>8}{'yaw-off':>9}"
               f"{'h':>8}{'gps h':>8}  diverged")  # fmt: skip
     print("RMSE in deg (h in m) against the reference\n" + header)
     with tempfile.TemporaryDirectory() as tmp:
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                 row = {"dataset": name, **r, "notes": notes}
                 rows.append(row)
                 print(f"{name:<24}{est:<14}" + "".join(
-                    f"{_fmt(r[k]):>{w}}" for k, w in zip(KEYS, (8, 8, 9, 8, 8), strict=True))
+                    f"{_fmt(r[k]):>{w}}" for k, w in zip(KEYS, (8, 8, 8, 9, 8, 8), strict=True))
                     + f"  {'yes' if r['diverged'] else 'no'}", flush=True)  # fmt: skip
     print("\nmean over the datasets of each group (deg):")
     groups = sorted({r["dataset"].rsplit("-", 1)[0] if "qdr" in r["dataset"] else
@@ -127,11 +129,14 @@ def main(argv: list[str] | None = None) -> int:
         for est in estimators:
             sel = [r for r in rows if r["estimator"] == est and r["dataset"].startswith(group)]
             tilt = [r["tilt_rmse_deg"] for r in sel if r["tilt_rmse_deg"] is not None]
+            tilt_al = [r["tilt_rmse_aligned_deg"] for r in sel
+                       if r["tilt_rmse_aligned_deg"] is not None]  # fmt: skip
             yaw = [r["yaw_rmse_offset_removed_deg"] for r in sel
                    if r["yaw_rmse_offset_removed_deg"] is not None]  # fmt: skip
             div = sum(r["diverged"] for r in sel)
             print(
                 f"{group:<24}{est:<14}tilt {np.mean(tilt) if tilt else math.nan:7.2f}  "
+                f"aligned {np.mean(tilt_al) if tilt_al else math.nan:7.2f}  "
                 f"yaw-off {np.mean(yaw) if yaw else math.nan:7.2f}  diverged {div}/{len(sel)}"
             )
     if args.json is not None:

@@ -14,6 +14,12 @@ but for a non-finite or over-tilted estimate (the in-flight estimator failsafe).
 
 GPS-aided attitude: each sample gives the estimator the vehicle's acceleration in NED
 from the GPS/INS filter's accepted velocities (companion.gps_accel; docs/COMPANION.md).
+That acceleration is turned into the body by the estimated heading, so it is given only
+while the heading is known: from the magnetometer, or, on a vehicle whose IMU has none,
+from GPS velocity (companion.attitude.yaw_gsf, a Gaussian sum of yaw hypotheses run on
+the level-frame specific force, GPS_DELAY-late like the fixes it takes): once its
+heading is known to HEADING_KNOWN_RAD (1 sigma) the estimator is turned to it, and
+again whenever the two part by more than HEADING_REALIGN_RAD, each time said.
 
 The companion's pipeline (companion/pipeline.py) runs it in flight; ``quad-logs replay``
 runs the same class over a recorded or imported log, so a replay is the companion's own
@@ -23,6 +29,7 @@ code with the companion's own settings, not a copy.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -31,6 +38,7 @@ from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS, SETTINGS
 from companion.attitude.calibration import gyro_bias_from_rest
 from companion.attitude.rotations import initial_euler, quat_from_euler, quat_to_rotmat
 from companion.attitude.settings import CALIBRATED_BIAS_VAR
+from companion.attitude.yaw_gsf import YawGsf
 from companion.gps_kf import GpsKalmanFilter, hardware_params
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
 
@@ -50,6 +58,9 @@ GPS_EPV_FLOOR_M = 100.0
 POSITION_VALID_LIMIT_M = {"seed": 20.0, "modern": 8.0}
 BARO_EVERY = 2  # control periods per barometer correction (25 Hz)
 MAX_TILT_RAD = math.radians(60.0)
+HEADING_KNOWN_RAD = math.radians(10.0)  # the GPS heading's sigma for it to be used
+HEADING_REALIGN_RAD = math.radians(15.0)
+GSF_MIN_UPDATES = 10  # GPS velocities before the GPS heading may be trusted
 
 
 # The settings, one set: companion.attitude.settings.SETTINGS. This view of what differs
@@ -117,6 +128,12 @@ class Estimation:
         self._pending_gps: GpsReading | None = None
         self._pending_sonar: tuple[int, float | None] | None = None
         self.rejected: dict[str, int] = {}
+        self.mag_seen = False
+        self.yaw_gsf = YawGsf()
+        self.heading_from_gps = False  # the estimator's heading was set from yaw_gsf
+        self._gsf_delay_us = round(gps_delay_s * 1e6)
+        self._gsf_acc = [0.0, 0.0, 0.0]  # level-frame dv (2) and heading change, this period
+        self._gsf_queue: deque = deque()  # (time_us, dvx, dvy, dyaw, dt_s) not yet predicted
 
     def _params(self, **startup: object):
         """The estimator's parameters: the settings, what start-up measured, then the
@@ -242,8 +259,13 @@ class Estimation:
                 self._finish_calibration()
             return False
         gyro = tuple(g - b for g, b in zip(imu.gyro_rad_s, self.gyro_bias, strict=True))
+        if mag is not None:
+            self.mag_seen = True
         # -- attitude, its gravity reference corrected by the GPS/INS filter's acceleration
-        kin = self.kf.kinematic_accel_ned() if self.gps_aided_attitude else None
+        # (turned by the heading: only once the heading is known)
+        kin = None
+        if self.gps_aided_attitude and (self.mag_seen or self.heading_from_gps):
+            kin = self.kf.kinematic_accel_ned()
         try:
             self.att = self.estimator.update(gyro, imu.accel_mps2, mag, dt_s=dt_s,
                                              motor_input=motor_input,
@@ -252,6 +274,8 @@ class Estimation:
             self._reject("estimator input")
             return False
         att = self.att
+        if not self.mag_seen:
+            self._gsf_step(att, gyro, imu.accel_mps2, dt_s)
         lp = self._accel_lp
         if lp is None:
             lp = self._accel_lp = list(imu.accel_mps2)
@@ -275,6 +299,8 @@ class Estimation:
             self.last_gps = gps
             if gps.fix_type >= 3:
                 self.last_gps_us = gps.time_us
+                if not self.mag_seen:
+                    self._gsf_gps(gps)
             self._pending_gps = gps
         if sonar is not None:
             self.last_sonar = sonar
@@ -291,6 +317,54 @@ class Estimation:
                 else self._next_control_us + period_us
             )  # fmt: skip
         return due
+
+    def _gsf_step(self, att, gyro, accel, dt_s: float) -> None:
+        """Accumulate the level-frame velocity increment and heading change; at each
+        control period queue them, and predict the GPS heading filter up to the time
+        the GPS fixes now arriving were measured (GPS delay ago)."""
+        r = quat_to_rotmat(att.quat_wxyz).T  # body -> NED (quat_to_rotmat is NED -> body)
+        f_n = r @ np.asarray(accel, float)
+        c, s = math.cos(att.yaw_rad), math.sin(att.yaw_rad)
+        acc = self._gsf_acc
+        acc[0] += (c * f_n[0] + s * f_n[1]) * dt_s  # Rz(-yaw) f_n: the level frame
+        acc[1] += (-s * f_n[0] + c * f_n[1]) * dt_s
+        acc[2] += float(r[2] @ np.asarray(gyro, float)) * dt_s  # turn about the vertical
+        if self.time_us < self._next_control_us:
+            return
+        period_s = self.control_period_s
+        self._gsf_queue.append((self.time_us, acc[0], acc[1], acc[2], period_s))
+        self._gsf_acc = [0.0, 0.0, 0.0]
+        self._gsf_catch_up(self.time_us - self._gsf_delay_us)
+
+    def _gsf_catch_up(self, until_us: int) -> None:
+        queue = self._gsf_queue
+        while queue and queue[0][0] <= until_us:
+            _, dvx, dvy, dyaw, dt = queue.popleft()
+            self.yaw_gsf.predict((dvx, dvy), dyaw, dt)
+
+    def _gsf_gps(self, gps: GpsReading) -> None:
+        """A GPS velocity into the heading filter; the estimator turned to its heading
+        when that is known and differs (see the module docstring)."""
+        gsf = self.yaw_gsf
+        self._gsf_catch_up(gps.time_us - self._gsf_delay_us)
+        vn, ve, _ = gps.vel_ned_mps
+        gsf.update((vn, ve), getattr(gps, "speed_acc_mps", math.nan))
+        yaw = gsf.yaw_rad
+        if (yaw is None or self.att is None or gsf.updates < GSF_MIN_UPDATES
+                or gsf.yaw_var_rad2 > HEADING_KNOWN_RAD**2):  # fmt: skip
+            return
+        yaw_now = yaw + sum(e[3] for e in self._gsf_queue)  # carried to now by the gyro
+        diff = math.remainder(yaw_now - self.att.yaw_rad, 2.0 * math.pi)
+        if self.heading_from_gps and abs(diff) < HEADING_REALIGN_RAD:
+            return
+        set_heading = getattr(self.estimator, "set_heading", None)
+        if set_heading is None:
+            return
+        set_heading(yaw_now, gsf.yaw_var_rad2)
+        self.say(f"heading from GPS velocity: {math.degrees(yaw_now) % 360.0:.1f} deg "
+                 f"(+-{math.degrees(math.sqrt(gsf.yaw_var_rad2)):.1f}), turned by "
+                 f"{math.degrees(diff):+.1f} deg")  # fmt: skip
+        self.heading_from_gps = True
 
     def _correct(self, imu: ImuSample, att) -> None:
         kf = self.kf

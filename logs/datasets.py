@@ -14,6 +14,16 @@ CC BY 4.0), one path folder:
   shows over each 0.1 s to the gyro's over the same interval (the magnitude, which the
   mounting does not change), on a 5 ms grid over [-1, 1.5] s; GT times are moved by it,
   and the output states it.
+- ``sensors/gps``: the files hold no GPS, so the RTK track is degraded to one, as
+  issue 21 asks and the output says: 5 Hz (every second GT row); position plus a
+  first-order Gauss-Markov error per horizontal axis (QDR_GPS_ERROR_M 1-sigma, time
+  constant QDR_GPS_ERROR_TAU_S: the slow, correlated error of a single-frequency
+  receiver) and white noise; velocity the central difference of the RTK track plus
+  white noise QDR_GPS_VEL_NOISE_MPS (a Doppler velocity's accuracy); each fix written
+  QDR_GPS_DELAY_S after the time it measured (a receiver's latency; the ``meta``
+  topic's ``gps_delay_s`` tells the replay). The seed is fixed per path (its folder
+  name), so a conversion is reproducible. Geodetic coordinates about QDR_ORIGIN (the
+  flight area the paper gives); the reference positions get the same.
 
 EuRoC MAV (ETH ASL), a folder holding ``mav0/``:
 - ``imu0/data.csv``: ``#timestamp [ns]``, ``w_RS_S`` rad/s, ``a_RS_S`` m/s^2 in the IMU
@@ -31,15 +41,24 @@ from __future__ import annotations
 
 import csv
 import math
+import zlib
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from core.errors import LogFileError
+from core.geodesy import ned2geodetic
 from logs.importing import GROUND_TRUTH, attitude_reference, imu_payload, position_reference
 
 QDR_ROTATION_DEG = (179.8, -1.4, -1.0)  # ../shared/data/real/README.md, Horizontal paths
+QDR_ORIGIN = (32.826, 34.956, 0.0)  # near Haifa (the paper); lat, lon deg, alt m
+QDR_GPS_EVERY = 2  # GT rows per fix: 10 Hz -> 5 Hz
+QDR_GPS_ERROR_M = 1.0  # correlated horizontal error, 1 sigma per axis
+QDR_GPS_ERROR_TAU_S = 20.0
+QDR_GPS_WHITE_M = 0.3
+QDR_GPS_VEL_NOISE_MPS = 0.1
+QDR_GPS_DELAY_S = 0.1
 LAG_GRID_S = np.arange(-1.0, 1.5 + 1e-9, 0.005)
 EUROC_LEVEL_S = 1.0
 R_NED_FROM_ZUP = Rotation.from_euler("x", 180.0, degrees=True)
@@ -133,6 +152,7 @@ def import_qdr(folder: Path, writer, *, partial: bool, imu_rotation_deg=None) ->
     t_us = np.round(t_s * 1e6).astype(np.int64)
     writer.meta(int(t_us[0]), {"dataset": "qdr", "folder": str(folder),
                                "imu_rotation_deg": list(rotation_deg),
+                               "gps_delay_s": None if gt is None else QDR_GPS_DELAY_S,
                                "credit": "Hurwitz and Klein 2023, CC BY 4.0"},
                 source="qdr")  # fmt: skip
     n = _write_imu(writer, t_us, gyro, accel)
@@ -149,14 +169,52 @@ def import_qdr(folder: Path, writer, *, partial: bool, imu_rotation_deg=None) ->
     writer.file.add_metadata("qdr", {"gt_lag_s": lag_s, "imu_rotation_deg": list(rotation_deg)})
     q_xyzw = ref_rot.as_quat()
     ned = np.column_stack([gt["North"], gt["East"], gt["Down"]])
-    for k, t in enumerate(np.round((gt["time"] + lag_s) * 1e6).astype(np.int64)):
+    lla = np.column_stack(ned2geodetic(ned[:, 0], ned[:, 1], ned[:, 2], *QDR_ORIGIN))
+    ref_t_us = np.round((gt["time"] + lag_s) * 1e6).astype(np.int64)
+    for k, t in enumerate(ref_t_us):
         if t < 0:
             continue
         q = (q_xyzw[k, 3], *q_xyzw[k, :3])
         writer.write("reference/attitude", t, attitude_reference(
             GROUND_TRUTH, "DJI flight controller attitude (qdr GT.csv)", q))  # fmt: skip
         writer.write("reference/position", t, position_reference(
-            GROUND_TRUTH, "RTK N/E, height above take-off (qdr GT.csv)", ned[k]))  # fmt: skip
+            GROUND_TRUTH, "RTK N/E, height above take-off (qdr GT.csv)", ned[k],
+            lla=tuple(lla[k])))  # fmt: skip
+    n_gps = _write_degraded_gps(writer, folder.name, ref_t_us, ned)
+    notes.append(
+        f"{n_gps} GPS fixes degraded from the RTK track: 5 Hz, {QDR_GPS_ERROR_M} m "
+        f"correlated error (tau {QDR_GPS_ERROR_TAU_S} s), {QDR_GPS_DELAY_S} s late"
+    )
+
+
+def _write_degraded_gps(writer, name: str, ref_t_us, ned) -> int:
+    """The RTK track as a receiver would give it (see the module docstring)."""
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    t_s = ref_t_us * 1e-6
+    vel = np.gradient(ned, t_s, axis=0)
+    pick = np.arange(0, len(t_s), QDR_GPS_EVERY)
+    err = np.zeros(2)
+    n, last_s = 0, None
+    for k in pick:
+        dt_s = 0.0 if last_s is None else t_s[k] - last_s
+        last_s = t_s[k]
+        phi = math.exp(-dt_s / QDR_GPS_ERROR_TAU_S)
+        err = (rng.normal(0.0, QDR_GPS_ERROR_M, 2) if n == 0 else
+               phi * err + rng.normal(0.0, QDR_GPS_ERROR_M * math.sqrt(1 - phi**2), 2))  # fmt: skip
+        north, east = ned[k, :2] + err + rng.normal(0.0, QDR_GPS_WHITE_M, 2)
+        lat, lon, alt = ned2geodetic(north, east, ned[k, 2], *QDR_ORIGIN)
+        v = vel[k] + rng.normal(0.0, QDR_GPS_VEL_NOISE_MPS, 3)
+        arrive_us = int(ref_t_us[k] + round(QDR_GPS_DELAY_S * 1e6))
+        if arrive_us < 0:
+            continue
+        writer.write("sensors/gps", arrive_us, {
+            "fix_type": 3, "lat_deg": float(lat), "lon_deg": float(lon),
+            "alt_msl_m": float(alt), "vel_ned_mps": [float(x) for x in v],
+            "eph_m": QDR_GPS_ERROR_M, "epv_m": 3.0, "satellites_visible": 12,
+            "speed_acc_mps": QDR_GPS_VEL_NOISE_MPS,
+        })  # fmt: skip
+        n += 1
+    return n
 
 
 def _euroc_root(folder: Path) -> Path:

@@ -11,7 +11,9 @@ Metrics, at the reference's times after GYRO_CAL_S + CONVERGE_S of IMU and insid
 airborne window (where the log's ``mode`` topic says ``landed`` false, i.e. PX4's land
 detector or MAVLink's EXTENDED_SYS_STATE; a log without one is compared throughout):
 - ``tilt_rmse_deg``: the angle between our body z axis and the reference's, in NED
-  (independent of heading);
+  (independent of heading); ``tilt_rmse_aligned_deg`` the same after one constant
+  rotation of our body frame (the mean of ours^-1 * reference over the compared times:
+  a sensor mounted a degree off the reference's frame, which no filter can see);
 - ``yaw_rmse_deg``, and ``yaw_rmse_offset_removed_deg`` after taking off the constant
   heading offset (the circular mean of the error, reported as ``yaw_offset_deg``);
 - ``h_rmse_m``: the GPS/INS filter's horizontal position against the reference, and
@@ -21,6 +23,10 @@ detector or MAVLink's EXTENDED_SYS_STATE; a log without one is compared througho
   position more than DIVERGED_H_M from the reference, at any compared time.
 Our estimate at a reference time is the last one at or before it (the IMU runs at
 100-250 Hz, the references at 10-100 Hz).
+
+The GPS delay (the receiver's latency, which the GPS/INS filter takes off each fix's
+time) is the ``gps_delay_s`` the log's ``meta`` topic declares (an importer that knows
+it: the qdr degraded GPS), else 0.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from companion.attitude import DEFAULT_ESTIMATOR
 from companion.estimation import CONVERGE_S, GYRO_CAL_S, Estimation
@@ -112,9 +119,20 @@ class Trace:
     estimation: Estimation
 
 
+def gps_delay_s(log: FlightLog) -> float:
+    """The receiver delay the log's ``meta`` declares (s), else 0."""
+    if not log.has("meta"):
+        return 0.0
+    for params in log.topic("meta")["parameters"]:
+        value = params.get("gps_delay_s") if isinstance(params, dict) else None
+        if isinstance(value, (int, float)) and math.isfinite(value) and value >= 0:
+            return float(value)
+    return 0.0
+
+
 def run_estimation(log: FlightLog, estimator: str, gps_profile: str, *, progress=None) -> Trace:
     """The companion's estimation over the log (see the module docstring)."""
-    est = Estimation(estimator, gps_profile)
+    est = Estimation(estimator, gps_profile, gps_delay_s=gps_delay_s(log))
     t, q, pt, pos = [], [], [], []
     n = len(log.topic("sensors/imu")) if log.has("sensors/imu") else 0
     every = max(1, n // 100)
@@ -175,6 +193,7 @@ class RealReplay:
     window: str
     compared_samples: int
     tilt_rmse_deg: float | None
+    tilt_rmse_aligned_deg: float | None
     yaw_rmse_deg: float | None
     yaw_rmse_offset_removed_deg: float | None
     yaw_offset_deg: float | None
@@ -207,6 +226,7 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     finite = np.isfinite(ours).all(axis=1)
     cos = np.clip(np.einsum("ij,ij->i", _down_axis(ours), _down_axis(ref_q)), -1.0, 1.0)
     tilt = np.degrees(np.arccos(cos))[finite]
+    tilt_aligned = _aligned_tilt_deg(ours[finite], ref_q[finite])
     yaw_err = wrap_deg(_yaw_deg(ours) - _yaw_deg(ref_q))[finite]
     offset = None
     if len(yaw_err):
@@ -223,6 +243,7 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
         window=window,
         compared_samples=int(len(tilt)),
         tilt_rmse_deg=_rmse(tilt),
+        tilt_rmse_aligned_deg=_rmse(tilt_aligned),
         yaw_rmse_deg=_rmse(yaw_err),
         yaw_rmse_offset_removed_deg=None if offset is None else _rmse(wrap_deg(yaw_err - offset)),
         yaw_offset_deg=offset,
@@ -234,6 +255,18 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
         rejected=dict(est.rejected),
         elapsed_s=time.perf_counter() - start,
     )
+
+
+def _aligned_tilt_deg(ours_wxyz: np.ndarray, ref_wxyz: np.ndarray) -> np.ndarray:
+    """Tilt errors after the constant body rotation C = mean(ours^-1 ref) (chordal L2
+    mean of the rotations, scipy's Rotation.mean): ours * C against the reference."""
+    if len(ours_wxyz) == 0:
+        return np.zeros(0)
+    ours = Rotation.from_quat(ours_wxyz[:, [1, 2, 3, 0]])
+    ref = Rotation.from_quat(ref_wxyz[:, [1, 2, 3, 0]])
+    aligned = (ours * (ours.inv() * ref).mean()).as_quat()[:, [3, 0, 1, 2]]
+    cos = np.clip(np.einsum("ij,ij->i", _down_axis(aligned), _down_axis(ref_wxyz)), -1.0, 1.0)
+    return np.degrees(np.arccos(cos))
 
 
 def _positions(log: FlightLog, trace: Trace, window_us=None):
@@ -274,7 +307,8 @@ def format_real(r: RealReplay) -> str:
         f"{r.imu_samples} IMU samples; gyro calibration bias {bias} deg/s",
         f"reference: {r.reference} ({r.reference_kind}); compared at {r.compared_samples} "
         f"reference times, {r.window}",
-        f"tilt RMSE {num(r.tilt_rmse_deg, 'deg')}; yaw RMSE {num(r.yaw_rmse_deg, 'deg')}, "
+        f"tilt RMSE {num(r.tilt_rmse_deg, 'deg')} ({num(r.tilt_rmse_aligned_deg, 'deg')} "
+        "after a constant alignment); yaw RMSE {num(r.yaw_rmse_deg, 'deg')}, "
         f"{num(r.yaw_rmse_offset_removed_deg, 'deg')} without the constant offset "
         f"({num(r.yaw_offset_deg, 'deg')})",
         f"horizontal RMSE: filter {num(r.h_rmse_m, 'm')}, raw GPS {num(r.gps_h_rmse_m, 'm')}",

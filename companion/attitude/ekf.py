@@ -612,6 +612,26 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             self._qd_dt = dt
         return self._qd
 
+    def set_heading(self, yaw_rad: float, yaw_var_rad2: float) -> None:
+        """Turn the estimate about the NED vertical to heading ``yaw_rad`` (a heading
+        from elsewhere: companion.attitude.yaw_gsf), its variance about the vertical
+        set to ``yaw_var_rad2`` and its correlations about the vertical dropped. The
+        tilt and the bias are unchanged."""
+        if self._q is None:
+            return
+        _, _, yaw = euler_from_quat(self._q)
+        turn = wrap_pi(yaw_rad - yaw)
+        half = 0.5 * turn
+        self._q = quat_normalize(quat_multiply((math.cos(half), 0.0, 0.0, math.sin(half)),
+                                               self._q))  # fmt: skip
+        d = np.array(down_in_body(self._q))
+        m = EYE6.copy()
+        m[:3, :3] -= np.outer(d, d)
+        cov = m @ self._p @ m.T
+        cov[:3, :3] += yaw_var_rad2 * np.outer(d, d)
+        self._p = cov
+        self._lp_state = None  # the low-pass frame turned with it: start it afresh
+
     def _inject(self, q, b, dx):
         """Fold the estimated error into the nominal state (the error resets to 0). The
         bias is kept within +-bias_limit_rad_s (a gyro's specified bias range, as VQF

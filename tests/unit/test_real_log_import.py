@@ -117,3 +117,33 @@ def test_a_truncated_ulog_is_refused_and_converted_with_partial(tmp_path, capsys
     assert "truncated: converted the first" in text and f"of {len(data) // 3} bytes" in text
     n = len(read_log(out).topic("sensors/imu"))
     assert 0.2 * 17070 < n < 0.45 * 17070  # about a third of the log's samples
+
+
+def test_qdr_rtk_track_degraded_to_a_late_5hz_gps_as_said(tmp_path):
+    from core.geodesy import geodetic2ned
+    from logs.datasets import QDR_GPS_DELAY_S, QDR_ORIGIN
+    from logs.replay_real import gps_delay_s
+
+    out = tmp_path / "qdr.mcap"
+    result = convert(REAL / "qdr" / "Horizontal/path_2", out)
+    assert any("GPS fixes degraded from the RTK track" in n for n in result.notes)
+    log = read_log(out)
+    gps, ref = log.topic("sensors/gps"), log.topic("reference/position")
+    assert 4.5 < 1e6 / np.median(np.diff(gps.time_us)) < 5.5  # 5 Hz
+    assert gps_delay_s(log) == QDR_GPS_DELAY_S  # the meta tells the replay
+    n, e, _ = geodetic2ned(gps["lat_deg"], gps["lon_deg"], gps["alt_msl_m"], *QDR_ORIGIN)
+    # each fix is the track QDR_GPS_DELAY_S before it arrived, off by about a metre
+    measured_us = gps.time_us - round(QDR_GPS_DELAY_S * 1e6)
+    ref_ned = np.asarray(ref["pos_ned_m"], float)
+    rn = np.interp(measured_us, ref.time_us, ref_ned[:, 0])
+    re = np.interp(measured_us, ref.time_us, ref_ned[:, 1])
+    err = np.hypot(np.asarray(n) - rn, np.asarray(e) - re)
+    assert 0.3 < float(np.sqrt(np.mean(err**2))) < 4.0
+    # and the reference positions are geodetic too, about the same origin
+    rn2, re2, _ = geodetic2ned(ref["lat_deg"], ref["lon_deg"], ref["alt_msl_m"], *QDR_ORIGIN)
+    assert np.asarray(rn2) == pytest.approx(ref_ned[:, 0], abs=1e-3)
+    assert np.asarray(re2) == pytest.approx(ref_ned[:, 1], abs=1e-3)
+    # reproducible: the same conversion gives the same fixes
+    again = tmp_path / "again.mcap"
+    convert(REAL / "qdr" / "Horizontal/path_2", again)
+    assert read_log(again).topic("sensors/gps")["lat_deg"] == pytest.approx(gps["lat_deg"])
