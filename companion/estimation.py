@@ -131,6 +131,7 @@ class Estimation:
         self.mag_seen = False
         self.yaw_gsf = YawGsf()
         self.heading_from_gps = False  # the estimator's heading was set from yaw_gsf
+        self.gps_delay_s = gps_delay_s
         self._gsf_delay_us = round(gps_delay_s * 1e6)
         self._gsf_acc = [0.0, 0.0, 0.0]  # level-frame dv (2) and heading change, this period
         self._gsf_queue: deque = deque()  # (time_us, dvx, dvy, dyaw, dt_s) not yet predicted
@@ -301,6 +302,9 @@ class Estimation:
                 self.last_gps_us = gps.time_us
                 if not self.mag_seen:
                     self._gsf_gps(gps)
+                fuse = getattr(self.estimator, "update_gps_velocity", None)
+                if fuse is not None and (self.mag_seen or self.heading_from_gps):
+                    fuse(gps.vel_ned_mps, math.nan, self.gps_delay_s)  # the INS (ins.py)
             self._pending_gps = gps
         if sonar is not None:
             self.last_sonar = sonar
@@ -322,7 +326,7 @@ class Estimation:
         """Accumulate the level-frame velocity increment and heading change; at each
         control period queue them, and predict the GPS heading filter up to the time
         the GPS fixes now arriving were measured (GPS delay ago)."""
-        r = quat_to_rotmat(att.quat_wxyz).T  # body -> NED (quat_to_rotmat is NED -> body)
+        r = quat_to_rotmat(att.quat_wxyz)  # body -> NED
         f_n = r @ np.asarray(accel, float)
         c, s = math.cos(att.yaw_rad), math.sin(att.yaw_rad)
         acc = self._gsf_acc

@@ -7,7 +7,8 @@
 Names: "cf1" (first-order complementary, 4.2), "cf2" (second-order complementary,
 4.8), "static_kf" (steady-state Kalman filter on the vehicle model, 5.2.1), "kinematic_kf"
 (gravity-vector Kalman filter, 5.2.3), "ekf" (extended Kalman filter with gyro bias,
-5.2.4).
+5.2.4); and one of ours, "ins" (the ekf with the velocity in its state, aided by GPS
+velocity: ins.py).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from companion.attitude.base import AttitudeEstimate, AttitudeEstimator, CommonP
 from companion.attitude.cf1 import Cf1Params, FirstOrderComplementaryFilter
 from companion.attitude.cf2 import Cf2Params, SecondOrderComplementaryFilter
 from companion.attitude.ekf import EkfParams, ExtendedKalmanFilter
+from companion.attitude.ins import GpsAidedInsEkf, InsParams
 from companion.attitude.kinematic_kf import KinematicKalmanFilter, KinematicKfParams
 from companion.attitude.settings import DEFAULT_ESTIMATOR, SETTINGS, EstimatorSettings
 from companion.attitude.static_kf import StaticKalmanFilter, StaticKfParams
@@ -26,6 +28,7 @@ ESTIMATORS: dict[str, type[AttitudeEstimator]] = {
     "static_kf": StaticKalmanFilter,
     "kinematic_kf": KinematicKalmanFilter,
     "ekf": ExtendedKalmanFilter,
+    "ins": GpsAidedInsEkf,
 }
 
 
@@ -51,6 +54,8 @@ __all__ = [
     "EkfParams",
     "ExtendedKalmanFilter",
     "FirstOrderComplementaryFilter",
+    "GpsAidedInsEkf",
+    "InsParams",
     "KinematicKalmanFilter",
     "KinematicKfParams",
     "SecondOrderComplementaryFilter",

@@ -394,11 +394,16 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             u = ((gyro[0] - b[0]) * dt, (gyro[1] - b[1]) * dt, (gyro[2] - b[2]) * dt)
             rot_u = quat_exp(*u)
             a = process_jacobian(rot_u, u, dt)
+            cov = self._propagate(a, q, accel, dt)
             q = quat_multiply(q, rot_u)
             if self._lp_state is not None:
                 self._lp_q = quat_normalize(quat_multiply(self._lp_q, rot_u))
-            cov = a @ self._p @ a.T + self._process_noise(dt)
         return q, b, cov
+
+    def _propagate(self, a: np.ndarray, q, accel, dt: float) -> np.ndarray:
+        """P after one step with the Jacobian A (5.20) from attitude q (the step's
+        start) and specific force ``accel``: A P A^T + Q (ins.py adds its velocity)."""
+        return a @ self._p @ a.T + self._process_noise(dt)
 
     def _update_accel(self, q, b, cov, accel, dt, *, rest: bool, settled: bool):
         """The accelerometer's correction (5.21), with the vehicle's acceleration if known."""
@@ -451,7 +456,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             # that gain (Joseph form); the bias is learnt at rest (zero-rate update)
             # and, about the vertical, from the magnetometer
             k[3:] = 0.0
-            i_kh = EYE6.copy()
+            i_kh = np.eye(len(cov))  # 6, or more in a subclass with more states
             i_kh[:, :3] -= k @ h3
             cov = i_kh @ cov @ i_kh.T + r * (k @ k.T)
         dx = k @ nu
@@ -517,7 +522,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
                 along *= max_step / abs(along * nu_h)
             k[0], k[1], k[2] = along * down[0], along * down[1], along * down[2]
             k[3:] = 0.0
-            i_kh = EYE6.copy()
+            i_kh = np.eye(len(cov))  # 6, or more in a subclass with more states
             i_kh[:, :3] -= k[:, None] * h3[None, :]
             cov = i_kh @ cov @ i_kh.T + p.heading_var_rad2 * (k[:, None] * k[None, :])
             q, b = self._inject(q, b, k * nu_h)
@@ -625,7 +630,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         self._q = quat_normalize(quat_multiply((math.cos(half), 0.0, 0.0, math.sin(half)),
                                                self._q))  # fmt: skip
         d = np.array(down_in_body(self._q))
-        m = EYE6.copy()
+        m = np.eye(len(self._p))
         m[:3, :3] -= np.outer(d, d)
         cov = m @ self._p @ m.T
         cov[:3, :3] += yaw_var_rad2 * np.outer(d, d)

@@ -29,6 +29,7 @@ from companion.attitude.base import CommonParams
 from companion.attitude.cf1 import Cf1Params
 from companion.attitude.cf2 import Cf2Params
 from companion.attitude.ekf import EkfParams
+from companion.attitude.ins import InsParams
 from companion.attitude.kinematic_kf import KinematicKfParams
 from companion.attitude.static_kf import StaticKfParams
 
@@ -81,6 +82,9 @@ class EstimatorSettings:
         )
     )
     ekf: EkfParams = field(default_factory=lambda: EKF)
+    ins: InsParams = field(
+        default_factory=lambda: InsParams(**{f.name: getattr(EKF, f.name) for f in fields(EKF)})
+    )  # the ekf's, and its own
 
     def params(self, name: str, **overrides: object) -> CommonParams:
         """The settings of estimator ``name`` with overrides (ValueError: unknown name or

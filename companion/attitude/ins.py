@@ -1,0 +1,189 @@
+"""The EKF (ekf.py) with the vehicle's velocity in its state: attitude aided by GPS velocity.
+
+Why: in flight the accelerometer measures the specific force f = R^T (a - g e3), and
+on a lively path (the real qdr flights: 4.5 m/s^2 RMS of horizontal acceleration,
+for seconds on end) no time constant separates gravity from the vehicle's own
+acceleration: the EKF's tilt there was 20-30 deg off the flight controller's. With
+the velocity in the state the accelerometer is the input of the velocity, as in an
+inertial navigator (PX4's EKF2, ArduPilot's EKF3), and a tilt error d shows up as a
+velocity error growing at g d, which the receiver's velocity measures: 1 deg of tilt
+is 0.17 m/s after one second, where a receiver's velocity is good to 0.1-0.3 m/s.
+
+State: ekf.py's q and b, and the velocity v (m/s, NED). Error state (9):
+    [dtheta (body, 3), db (3), dv (3)]
+Process, per IMU sample (the specific force f with the attitude error through
+R Exp(dtheta) f = R f - R [f]x dtheta):
+    v[k] = v[k-1] + (R f + g e3) Ts,    dv[k] = dv[k-1] - R [f]x dtheta Ts + w_v,
+with w_v of spectral density ``vel_psd_m2_s3`` (the accelerometer's noise and its
+vibration, integrated). The velocity is not corrected by the accelerometer, the rest
+or the heading updates (their gains on it are those of the ekf's consider states).
+
+GPS velocity (``update_gps_velocity``): z = v(t - delay) + n, with H = [0 0 I] and
+the innovation taken against the velocity the filter had at the time the receiver
+measured (a short history of v): the delayed measurement's approximation of EKF2's
+delayed horizon, the correction applied now. R: the receiver's own speed accuracy,
+floored at ``gps_vel_floor_mps``. A chi-square gate (``gps_vel_gate``, 3 degrees of
+freedom) rejects a glitch; ``gps_vel_reset_after`` rejections in a row reset the
+velocity to the measurement (the filter, not the receiver, was wrong), counted in
+``velocity_resets``. While a velocity was fused within ``aided_timeout_s`` the
+accelerometer's own tilt correction is not made (its information is in the velocity
+already, and the vehicle's accelerations would bias it); without GPS the filter is
+ekf.py's, unchanged.
+
+The heading: with a magnetometer as ekf.py; the velocity also observes it whenever
+the vehicle accelerates horizontally. Without a magnetometer, the caller must give the
+heading first (set_heading, companion.attitude.yaw_gsf): companion/estimation.py fuses
+velocities only once the heading is known.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.attitude.ekf import EkfParams, ExtendedKalmanFilter
+from companion.attitude.rotations import quat_to_rotmat
+
+CHI2_3DOF_P999 = 16.27
+HISTORY_S = 0.5  # the longest receiver delay the velocity history covers
+
+
+@dataclass(frozen=True)
+class InsParams(EkfParams):
+    """EkfParams, and:
+    vel_psd_m2_s3: velocity random walk (m^2/s^3): the accelerometer's noise and
+        vibration as seen by the velocity.
+    initial_vel_var_m2_s2: the velocity's variance until the first GPS velocity.
+    gps_vel_floor_mps: the least 1-sigma noise of a GPS velocity.
+    gps_vel_gate: chi-square gate of the velocity innovation (3 degrees of freedom).
+    gps_vel_reset_after: rejections in a row after which the velocity is reset.
+    aided_timeout_s: a velocity within this long makes the filter "aided"."""
+
+    vel_psd_m2_s3: float = 0.5
+    initial_vel_var_m2_s2: float = 100.0
+    gps_vel_floor_mps: float = 0.3
+    gps_vel_gate: float = CHI2_3DOF_P999
+    gps_vel_reset_after: int = 5
+    aided_timeout_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("vel_psd_m2_s3", "initial_vel_var_m2_s2", "gps_vel_floor_mps",
+                     "gps_vel_gate", "aided_timeout_s"):  # fmt: skip
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if self.gps_vel_reset_after < 1:
+            raise ValueError(f"gps_vel_reset_after must be >= 1, got {self.gps_vel_reset_after}")
+
+
+class GpsAidedInsEkf(ExtendedKalmanFilter):
+    Params = InsParams
+    name = "ins"
+    params: InsParams
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        p = self.params
+        cov = np.zeros((9, 9))
+        cov[:6, :6] = self._p
+        cov[6:, 6:] = np.eye(3) * p.initial_vel_var_m2_s2
+        self._p = cov
+        self._v: np.ndarray | None = None  # no velocity before the first GPS velocity
+        self._t_s = 0.0
+        self._history: deque = deque()  # (t_s, v) of the last HISTORY_S
+        self._since_vel_s = math.inf
+        self._rejected_in_row = 0
+        self.velocity_resets = 0
+        self.velocity_rejected = 0
+
+    @property
+    def aided(self) -> bool:
+        return self._since_vel_s <= self.params.aided_timeout_s
+
+    @property
+    def vel_ned_mps(self) -> tuple[float, float, float] | None:
+        return None if self._v is None else tuple(float(x) for x in self._v)
+
+    def _update(self, gyro, accel, accel_norm, mag, dt, motor_input):
+        self._since_vel_s += dt
+        if self.aided:
+            accel_norm = 0.0  # the tilt comes through the velocity (module docstring)
+        return super()._update(gyro, accel, accel_norm, mag, dt, motor_input)
+
+    def _propagate(self, a6, q, accel, dt):
+        """The ekf's attitude and bias block, the velocity rows added (module docstring),
+        and the nominal velocity integrated."""
+        p = self.params
+        r = quat_to_rotmat(q)  # body -> NED
+        f = np.asarray(accel, float)
+        fx = np.array([[0.0, -f[2], f[1]], [f[2], 0.0, -f[0]], [-f[1], f[0], 0.0]])
+        phi = np.eye(9)
+        phi[:6, :6] = a6
+        phi[6:, :3] = -(r @ fx) * dt  # d(dv) / d(dtheta)
+        cov = phi @ self._p @ phi.T
+        cov[:6, :6] += self._process_noise(dt)
+        cov[6:, 6:] += np.eye(3) * (p.vel_psd_m2_s3 * dt)
+        self._t_s += dt
+        if self._v is not None:
+            self._v = self._v + (r @ f + np.array([0.0, 0.0, p.g_mps2])) * dt
+            hist = self._history
+            hist.append((self._t_s, self._v.copy()))
+            while hist and hist[0][0] < self._t_s - HISTORY_S:
+                hist.popleft()
+        return cov
+
+    def _inject(self, q, b, dx):
+        q, b = super()._inject(q, b, dx)
+        if len(dx) > 6 and self._v is not None:
+            dv = np.asarray(dx[6:9], float)
+            self._v = self._v + dv
+            self._history = deque((t, v + dv) for t, v in self._history)
+        return q, b
+
+    def update_gps_velocity(self, vel_ned_mps, sigma_mps: float, delay_s: float = 0.0) -> bool:
+        """One GPS velocity (NED, m/s), measured ``delay_s`` ago; True if fused."""
+        z = np.asarray(vel_ned_mps, float)
+        if self._q is None or z.shape != (3,) or not np.isfinite(z).all():
+            return False
+        p = self.params
+        sigma = max(sigma_mps if math.isfinite(sigma_mps) else 0.0, p.gps_vel_floor_mps)
+        if self._v is None:
+            self._reset_velocity(z, sigma)
+            return True
+        then = self._v
+        for t, v in reversed(self._history):
+            then = v
+            if t <= self._t_s - delay_s:
+                break
+        y = z - then
+        cov = self._p
+        s = cov[6:, 6:] + np.eye(3) * sigma**2
+        s_inv = np.linalg.inv(s)
+        if float(y @ s_inv @ y) > p.gps_vel_gate:
+            self.velocity_rejected += 1
+            self._rejected_in_row += 1
+            if self._rejected_in_row >= p.gps_vel_reset_after:
+                self._reset_velocity(z + (self._v - then), sigma)
+                self.velocity_resets += 1
+            return False
+        self._rejected_in_row = 0
+        k = cov[:, 6:] @ s_inv
+        self._p = cov - k @ cov[6:, :]
+        self._p = 0.5 * (self._p + self._p.T)
+        self._q, self._b = self._inject(self._q, self._b, k @ y)
+        self._since_vel_s = 0.0
+        return True
+
+    def _reset_velocity(self, v: np.ndarray, sigma: float) -> None:
+        self._v = np.array(v, float)
+        self._history = deque([(self._t_s, self._v.copy())])
+        cov = self._p
+        cov[6:, :] = 0.0
+        cov[:, 6:] = 0.0
+        cov[6:, 6:] = np.eye(3) * sigma**2
+        self._rejected_in_row = 0
+        self._since_vel_s = 0.0
