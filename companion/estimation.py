@@ -18,8 +18,10 @@ That acceleration is turned into the body by the estimated heading, so it is giv
 while the heading is known: from the magnetometer, or, on a vehicle whose IMU has none,
 from GPS velocity (companion.attitude.yaw_gsf, a Gaussian sum of yaw hypotheses run on
 the level-frame specific force, GPS_DELAY-late like the fixes it takes): once its
-heading is known to HEADING_KNOWN_RAD (1 sigma) the estimator is turned to it, and
-again whenever the two part by more than HEADING_REALIGN_RAD, each time said.
+heading is known to HEADING_KNOWN_RAD (1 sigma) the estimator is turned to it, each
+time said. Again later: the INS (ins.py) observes its heading from the velocities it
+fuses, so only after it has had to reset its velocity (its heading was wrong); the
+other estimators whenever the two part by more than HEADING_REALIGN_RAD.
 
 The companion's pipeline (companion/pipeline.py) runs it in flight; ``quad-logs replay``
 runs the same class over a recorded or imported log, so a replay is the companion's own
@@ -131,6 +133,7 @@ class Estimation:
         self.mag_seen = False
         self.yaw_gsf = YawGsf()
         self.heading_from_gps = False  # the estimator's heading was set from yaw_gsf
+        self._resets_at_heading: int | None = None  # the INS's velocity resets then
         self.gps_delay_s = gps_delay_s
         self._gsf_delay_us = round(gps_delay_s * 1e6)
         self._gsf_acc = [0.0, 0.0, 0.0]  # level-frame dv (2) and heading change, this period
@@ -359,8 +362,13 @@ class Estimation:
             return
         yaw_now = yaw + sum(e[3] for e in self._gsf_queue)  # carried to now by the gyro
         diff = math.remainder(yaw_now - self.att.yaw_rad, 2.0 * math.pi)
-        if self.heading_from_gps and abs(diff) < HEADING_REALIGN_RAD:
-            return
+        resets = getattr(self.estimator, "velocity_resets", None)
+        if self.heading_from_gps:
+            if resets is not None and resets == self._resets_at_heading:
+                return  # an INS keeps its heading from the velocities it fuses
+            if abs(diff) < HEADING_REALIGN_RAD:
+                return
+        self._resets_at_heading = resets
         set_heading = getattr(self.estimator, "set_heading", None)
         if set_heading is None:
             return

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.attitude.ekf import EkfParams, ExtendedKalmanFilter
-from companion.attitude.rotations import quat_to_rotmat
+from companion.attitude.rotations import down_in_body, quat_to_rotmat
 
 CHI2_3DOF_P999 = 16.27
 HISTORY_S = 0.5  # the longest receiver delay the velocity history covers
@@ -60,7 +60,8 @@ class InsParams(EkfParams):
     gps_vel_floor_mps: the least 1-sigma noise of a GPS velocity.
     gps_vel_gate: chi-square gate of the velocity innovation (3 degrees of freedom).
     gps_vel_reset_after: rejections in a row after which the velocity is reset.
-    aided_timeout_s: a velocity within this long makes the filter "aided"."""
+    aided_timeout_s: a velocity within this long makes the filter "aided".
+    aiding_tilt_var_rad2: the least tilt variance when aiding starts (_start_aiding)."""
 
     vel_psd_m2_s3: float = 0.5
     initial_vel_var_m2_s2: float = 100.0
@@ -68,11 +69,12 @@ class InsParams(EkfParams):
     gps_vel_gate: float = CHI2_3DOF_P999
     gps_vel_reset_after: int = 5
     aided_timeout_s: float = 1.0
+    aiding_tilt_var_rad2: float = math.radians(10.0) ** 2
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("vel_psd_m2_s3", "initial_vel_var_m2_s2", "gps_vel_floor_mps",
-                     "gps_vel_gate", "aided_timeout_s"):  # fmt: skip
+                     "gps_vel_gate", "aided_timeout_s", "aiding_tilt_var_rad2"):  # fmt: skip
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
@@ -151,6 +153,8 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
             return False
         p = self.params
         sigma = max(sigma_mps if math.isfinite(sigma_mps) else 0.0, p.gps_vel_floor_mps)
+        if not self.aided:
+            self._start_aiding()
         if self._v is None:
             self._reset_velocity(z, sigma)
             return True
@@ -177,6 +181,16 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         self._q, self._b = self._inject(self._q, self._b, k @ y)
         self._since_vel_s = 0.0
         return True
+
+    def _start_aiding(self) -> None:
+        """Aiding (re)starts: the tilt the accelerometer alone gave is not known to the
+        variance it claims (its model takes the vehicle's accelerations for white
+        noise), so the tilt variance is raised to at least aiding_tilt_var_rad2 about
+        both horizontal axes, and the velocities correct it from there."""
+        d = np.array(down_in_body(self._q))
+        horizontal = np.eye(3) - np.outer(d, d)
+        tilt_var = self._tilt_var(self._p, self._q)
+        self._p[:3, :3] += max(0.0, self.params.aiding_tilt_var_rad2 - tilt_var) * horizontal
 
     def _reset_velocity(self, v: np.ndarray, sigma: float) -> None:
         self._v = np.array(v, float)

@@ -140,3 +140,41 @@ def test_a_sustained_banked_turn_keeps_tilt_with_gps_and_drifts_without():
         assert with_gps.max() < 2.0, name
         # pulled toward "level" (the flight settings lean on the gyro: measured 10.7 and 4.7)
         assert without.max() > max(4.0, 2.0 * with_gps.max()), name
+
+
+def _fly_turn_ins(with_gps: bool, *, delay_s: float = 0.1, assumed_delay_s: float = 0.1):
+    """The 30 deg banked turn for the INS (companion.attitude.ins): GPS velocity fused
+    into its velocity state, delay_s late, the filter told assumed_delay_s."""
+    stream, vel_ned = _coordinated_turn(seed=43, duration_s=60)
+    declination = math.atan2(MAG_NED[1], MAG_NED[0])
+    extra = dict(FLIGHT_ESTIMATOR_PARAMS["ins"], initial_bias_var=math.radians(0.5) ** 2,
+                 initial_angle_var_rad2=math.radians(2.0) ** 2)  # fmt: skip
+    est = make_estimator("ins", initial_quat_wxyz=tuple(stream.quat[0]),
+                         declination_rad=declination, **extra)  # fmt: skip
+    rng = np.random.default_rng(7)
+    tilt = []
+    for k in range(len(stream.gyro)):
+        t = (k + 1) * stream.dt_s
+        o = est.update(stream.gyro[k], stream.accel[k], stream.mag[k], dt_s=stream.dt_s)
+        if with_gps and k % 20 == 0:  # 5 Hz; the fix measured delay_s ago arrives now
+            v = np.array(vel_ned(t - delay_s)) + 0.1 * rng.standard_normal(3)
+            est.update_gps_velocity(tuple(v), 0.1, assumed_delay_s)
+        tilt.append(tilt_error_deg(o.quat_wxyz, stream.quat[k]))
+    return np.array(tilt), est
+
+
+def test_the_ins_holds_a_banked_turn_on_gps_velocity_and_drifts_without():
+    with_gps, est = _fly_turn_ins(True)
+    without, _ = _fly_turn_ins(False)
+    assert with_gps[500:].max() < 2.0  # after the first 5 s
+    assert est.velocity_rejected == 0
+    assert without.max() > max(4.0, 2.0 * with_gps.max())  # the accelerometer says level
+
+
+def test_the_ins_fuses_a_late_velocity_at_the_time_it_was_measured():
+    # 0.2 s late: in the turn the velocity turns by 13 deg meanwhile (2.3 m/s)
+    known, _ = _fly_turn_ins(True, delay_s=0.2, assumed_delay_s=0.2)
+    ignored, est = _fly_turn_ins(True, delay_s=0.2, assumed_delay_s=0.0)
+    rms = lambda e: float(np.sqrt(np.mean(e[500:] ** 2)))  # noqa: E731
+    assert rms(known) < 1.0
+    assert rms(ignored) > 2.0 * rms(known)
