@@ -18,10 +18,12 @@ is answered with MISSION_ITEM_INT / MISSION_ITEM from a snapshot taken at the
 REQUEST_LIST (so an upload meanwhile cannot mix two missions); the client's MISSION_ACK
 ends it. Items go back exactly as they were uploaded.
 
-Other mission types: the vehicle has no geofence or rally points to store. An empty
-FENCE or RALLY upload (count 0, which QGroundControl and MAVSDK may send) and a clear of
-them are accepted; a download of them answers count 0; a non-empty upload is answered
-MISSION_ACK UNSUPPORTED with a STATUSTEXT. MISSION_CLEAR_ALL of type ALL clears the mission.
+Geofence and rally points (mission types FENCE and RALLY) go the same way, each item
+built with `core.mission.fence.make_geo_item`; the whole list goes to
+`autopilot.replace_geo(mission_type, items)` (which checks the polygons and installs it,
+or refuses it and keeps the old one) and comes back from `autopilot.geo_items(type)` on
+a download. Count 0 or MISSION_CLEAR_ALL of that type clears it; MISSION_CLEAR_ALL of
+type ALL clears the mission, the fence and the rally points.
 
 One upload at a time: MISSION_COUNT from another peer during an upload is answered
 DENIED; a new MISSION_COUNT from the same peer restarts its upload. A peer is its address
@@ -41,14 +43,17 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion import mav_messages
 from companion.interfaces import Autopilot
 from core import mavlink as mav_wire
+from core.mission.fence import make_geo_item
 from core.mission.plan import (
     MissionItem,
     make_item,
 )
 
-# fence and rally missions: always empty on this vehicle
-EMPTY_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # the mission_type of an answer by default
+GEO_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
+TYPES = GEO_TYPES | {MISSION}
+TYPE_NAMES = {MISSION: "mission", mavlink.MAV_MISSION_TYPE_FENCE: "fence",
+              mavlink.MAV_MISSION_TYPE_RALLY: "rally"}  # fmt: skip
 
 DOWNLOAD_IDLE_S = 5.0  # a download snapshot is dropped after this long without requests
 REACK_S = 3.0  # how long a finished upload's ACK is repeated for a repeated last item
@@ -74,7 +79,8 @@ class Client:
 class _Upload:
     client: Client
     count: int
-    items: list[MissionItem] = field(default_factory=list)
+    mission_type: int = MISSION
+    items: list = field(default_factory=list)
     legacy: bool = False
     deadline_s: float = 0.0
     tries: int = 0
@@ -90,6 +96,7 @@ class _Finished:
     last_seq: int
     result: int
     until_s: float
+    mission_type: int = MISSION
 
 
 @dataclass(kw_only=True)
@@ -174,18 +181,7 @@ class MissionProtocol:
     # -- upload --------------------------------------------------------------------
     def _on_count(self, msg, client: Client, now_s: float) -> None:
         mission_type = msg.mission_type
-        if mission_type in EMPTY_TYPES:
-            if msg.count == 0:
-                self._ack(client, mavlink.MAV_MISSION_ACCEPTED, mission_type)
-            else:
-                self._refuse(
-                    client,
-                    mavlink.MAV_MISSION_UNSUPPORTED,
-                    f"Mission type {mission_type} (fence/rally) is not supported",
-                    mission_type,
-                )
-            return
-        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+        if mission_type not in TYPES:
             self._refuse(
                 client,
                 mavlink.MAV_MISSION_UNSUPPORTED,
@@ -199,13 +195,14 @@ class MissionProtocol:
                 client,
                 mavlink.MAV_MISSION_DENIED,
                 f"Mission upload refused: one from {other.system}/{other.component} is in progress",
+                mission_type,
             )
             return
         self.upload = None
         self._finished = None
         if msg.count == 0:
-            result, reason = self.autopilot.clear_mission()
-            self._finish(client, -1, result, reason, now_s)
+            result, reason = self._replace(mission_type, [])
+            self._finish(client, -1, result, reason, now_s, mission_type)
             return
         max_items = int(self.max_items()) if callable(self.max_items) else self.max_items
         if msg.count > max_items:
@@ -213,27 +210,35 @@ class MissionProtocol:
                 client,
                 mavlink.MAV_MISSION_NO_SPACE,
                 f"Mission refused: {msg.count} items, the limit is {max_items}",
+                mission_type,
             )
             return
-        self.upload = _Upload(client=client, count=msg.count)
+        self.upload = _Upload(client=client, count=msg.count, mission_type=mission_type)
         self._request(self.upload, now_s)
 
+    def _replace(self, mission_type: int, items: list) -> tuple[int, str]:
+        if mission_type == MISSION:
+            if not items:
+                return self.autopilot.clear_mission()
+            return self.autopilot.replace_mission(items)
+        return self.autopilot.replace_geo(mission_type, items)
+
     def _on_item(self, msg, client: Client, now_s: float) -> None:
-        if msg.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+        up = self.upload
+        if up is not None and up.client.key == client.key and msg.mission_type != up.mission_type:
             self.stats["mission_unexpected"] += 1
             return
-        up = self.upload
         if up is None or up.client.key != client.key:
             done = self._finished
             if (
                 done
                 and done.key == client.key
                 and msg.seq == done.last_seq
+                and msg.mission_type == done.mission_type
                 and now_s <= done.until_s
             ):
-                self._ack(
-                    client, done.result
-                )  # our ACK was lost: the client sent the last item again
+                # our ACK was lost: the client sent the last item again
+                self._ack(client, done.result, done.mission_type)
             else:
                 self.stats["mission_unexpected"] += 1
             return
@@ -252,14 +257,21 @@ class MissionProtocol:
                     mavlink.MAV_MISSION_INVALID_SEQUENCE,
                     f"Mission upload cancelled: item {msg.seq} sent {up.tries} times "
                     f"instead of {up.expected}",
+                    up.mission_type,
                 )
                 return
             self._request(up, now_s)
             return
-        item, result, reason = make_item(**mav_wire.item_fields(msg))
+        fields = mav_wire.item_fields(msg)
+        if up.mission_type == MISSION:
+            item, result, reason = make_item(**fields)
+        else:
+            item, result, reason = make_geo_item(up.mission_type, **fields)
         if item is None:
             self.upload = None
-            self._refuse(client, result, f"Mission item {msg.seq}: {_short(reason)}")
+            what = "Mission" if up.mission_type == MISSION else TYPE_NAMES[up.mission_type].title()
+            self._refuse(client, result, f"{what} item {msg.seq}: {_short(reason)}",
+                         up.mission_type)  # fmt: skip
             return
         up.items.append(item)
         up.tries = 0
@@ -267,20 +279,27 @@ class MissionProtocol:
             self._request(up, now_s)
             return
         self.upload = None
-        result, reason = self.autopilot.replace_mission(list(up.items))
-        self._finish(client, msg.seq, result, reason, now_s)
+        result, reason = self._replace(up.mission_type, list(up.items))
+        self._finish(client, msg.seq, result, reason, now_s, up.mission_type)
 
     def _finish(
-        self, client: Client, last_seq: int, result: int, reason: str, now_s: float
+        self,
+        client: Client,
+        last_seq: int,
+        result: int,
+        reason: str,
+        now_s: float,
+        mission_type: int = MISSION,
     ) -> None:
-        self._finished = _Finished(
-            key=client.key, last_seq=last_seq, result=result, until_s=now_s + REACK_S
-        )
+        self._finished = _Finished(key=client.key, last_seq=last_seq, result=result,
+                                   until_s=now_s + REACK_S, mission_type=mission_type)  # fmt: skip
         if result == mavlink.MAV_MISSION_ACCEPTED:
             self.stats["missions_accepted"] += 1
-            self._ack(client, result)
+            self._ack(client, result, mission_type)
         else:
-            self._refuse(client, result, f"Mission refused: {_short(reason) or 'error'}")
+            what = TYPE_NAMES[mission_type].title()
+            self._refuse(client, result, f"{what} refused: {_short(reason) or 'error'}",
+                         mission_type)  # fmt: skip
 
     def _request(self, up: _Upload, now_s: float) -> None:
         cls = (
@@ -288,21 +307,16 @@ class MissionProtocol:
             if up.legacy
             else mavlink.MAVLink_mission_request_int_message
         )
-        self._send(up.client, cls(up.client.system, up.client.component, up.expected, 0))
+        self._send(
+            up.client,
+            cls(up.client.system, up.client.component, up.expected, up.mission_type),
+        )
         up.deadline_s = now_s + self.timeout_s
 
     # -- download ------------------------------------------------------------------
     def _on_request_list(self, msg, client: Client, now_s: float) -> None:
         mission_type = msg.mission_type
-        if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
-            items = list(self.autopilot.mission_items())
-            self._downloads[client.key] = _Download(
-                items=items, idle_until_s=now_s + DOWNLOAD_IDLE_S
-            )
-            count = len(items)
-        elif mission_type in EMPTY_TYPES:
-            count = 0
-        else:
+        if mission_type not in TYPES:
             self._refuse(
                 client,
                 mavlink.MAV_MISSION_UNSUPPORTED,
@@ -310,47 +324,55 @@ class MissionProtocol:
                 mission_type,
             )
             return
+        items = self._stored(mission_type)
+        self._downloads[(client.key, mission_type)] = _Download(
+            items=items, idle_until_s=now_s + DOWNLOAD_IDLE_S
+        )
         self._send(
             client,
             mavlink.MAVLink_mission_count_message(
-                client.system, client.component, count, mission_type
+                client.system, client.component, len(items), mission_type
             ),
         )
 
+    def _stored(self, mission_type: int) -> list:
+        if mission_type == MISSION:
+            return list(self.autopilot.mission_items())
+        return list(self.autopilot.geo_items(mission_type))
+
     def _on_request(self, msg, client: Client, now_s: float) -> None:
         legacy = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_REQUEST
-        if msg.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+        mission_type = msg.mission_type
+        if mission_type not in TYPES:
             self.stats["mission_bad_requests"] += 1
-            self._ack(client, mavlink.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)
+            self._ack(client, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             return
-        download = self._downloads.get(client.key)
+        download = self._downloads.get((client.key, mission_type))
         if download is not None:
             download.idle_until_s = now_s + DOWNLOAD_IDLE_S
             items = download.items
         else:
-            items = list(self.autopilot.mission_items())
+            items = self._stored(mission_type)
         if not 0 <= msg.seq < len(items):
             self.stats["mission_bad_requests"] += 1
-            self._ack(client, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+            self._ack(client, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             return
         self._send(
             client,
-            mav_wire.item_message(items[msg.seq], client.system, client.component, legacy=legacy),
-        )
+            mav_wire.item_message(items[msg.seq], client.system, client.component, legacy=legacy,
+                                  mission_type=mission_type),
+        )  # fmt: skip
 
     def _on_ack(self, msg, client: Client, now_s: float) -> None:
         if self.upload is not None and self.upload.client.key == client.key:
             self.upload = None  # the client gave up or cancelled
             self.stats["mission_cancelled_by_client"] += 1
-        self._downloads.pop(client.key, None)
+        self._downloads.pop((client.key, msg.mission_type), None)
 
     # -- clear and current ---------------------------------------------------------
     def _on_clear_all(self, msg, client: Client, now_s: float) -> None:
         mission_type = msg.mission_type
-        if mission_type in EMPTY_TYPES:
-            self._ack(client, mavlink.MAV_MISSION_ACCEPTED, mission_type)
-            return
-        if mission_type not in (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_ALL):
+        if mission_type not in TYPES | {mavlink.MAV_MISSION_TYPE_ALL}:
             self._refuse(
                 client,
                 mavlink.MAV_MISSION_UNSUPPORTED,
@@ -358,13 +380,14 @@ class MissionProtocol:
                 mission_type,
             )
             return
-        result, reason = self.autopilot.clear_mission()
-        if result == mavlink.MAV_MISSION_ACCEPTED:
-            self._ack(client, result, mission_type)
-        else:
-            self._refuse(
-                client, result, f"Mission clear refused: {reason or 'error'}", mission_type
-            )
+        kinds = sorted(TYPES) if mission_type == mavlink.MAV_MISSION_TYPE_ALL else [mission_type]
+        for kind in kinds:
+            result, reason = self._replace(kind, [])
+            if result != mavlink.MAV_MISSION_ACCEPTED:
+                self._refuse(client, result, f"Mission clear refused: {reason or 'error'}",
+                             mission_type)  # fmt: skip
+                return
+        self._ack(client, mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
     def _on_set_current(self, msg, client: Client, now_s: float) -> None:
         if not self.autopilot.set_current(msg.seq):

@@ -56,6 +56,7 @@ class ParamSpec:
     description: str
     integer: bool = False  # whole numbers only (an index, a count, a choice)
     units: str = ""
+    allowed: tuple[float, ...] = ()  # when not empty, the only values accepted (a choice)
 
     def __post_init__(self) -> None:
         check_name(self.name)
@@ -73,6 +74,8 @@ class ParamSpec:
             )
         if self.integer and any(v != int(v) for v in (self.default, self.min, self.max)):
             raise ParamError(f"{self.name}: an integer parameter needs whole default and bounds")
+        if self.allowed and self.default not in self.allowed:
+            raise ParamError(f"{self.name}: default {self.default!r} is not one of {self.allowed}")
 
     def checked(self, value: float) -> float:
         """`value` made acceptable (clamped by float32 rounding only), or ParamError."""
@@ -87,6 +90,9 @@ class ParamSpec:
             if value != round(value):
                 raise ParamError(f"{self.name}: {value:g} is not a whole number")
             value = float(round(value))
+        if self.allowed and value not in self.allowed:
+            accepted = ", ".join(f"{v:g}" for v in self.allowed)
+            raise ParamError(f"{self.name}: {value:g} is not accepted (accepted: {accepted})")
         return value
 
 

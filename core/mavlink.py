@@ -151,9 +151,15 @@ def _xy_to_int(value: float, frame: int) -> int:
 
 
 def item_message(
-    item: MissionItem, target_system: int, target_component: int, *, legacy: bool
+    item: MissionItem,
+    target_system: int,
+    target_component: int,
+    *,
+    legacy: bool,
+    mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION,
 ) -> mavlink.MAVLink_message:
-    """A MissionItem as MISSION_ITEM_INT, or as MISSION_ITEM (float degrees) if `legacy`."""
+    """A MissionItem as MISSION_ITEM_INT, or as MISSION_ITEM (float degrees) if `legacy`
+    (a fence or rally item, `core.mission.fence.GeoItem`, has the same fields)."""
     common = (
         target_system,
         target_component,
@@ -169,14 +175,14 @@ def item_message(
     )
     if legacy:
         return mavlink.MAVLink_mission_item_message(
-            *common, item.lat_deg, item.lon_deg, item.alt_m, 0
+            *common, item.lat_deg, item.lon_deg, item.alt_m, mission_type
         )
     return mavlink.MAVLink_mission_item_int_message(
         *common,
         _xy_to_int(item.lat_deg, item.frame),
         _xy_to_int(item.lon_deg, item.frame),
         item.alt_m,
-        0,
+        mission_type,
     )
 
 

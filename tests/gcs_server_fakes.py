@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.gcs_server import GcsServer
 from companion.interfaces import CommandResult, Event, VehicleStatus
 from companion.params import ParamStore
+from core.mission.fence import zones_from_items
 from core.mission.plan import MissionItem, MissionLimits, check_items
 
 HOME = (47.397742, 8.545594, 488.0)
@@ -84,6 +85,7 @@ class FakeAutopilot:
         self.calls: list[tuple] = []
         self.events: list[Event] = []
         self.heartbeats: list[float] = []
+        self.geo: dict[int, list] = {}  # fence (1) and rally (2) items
 
     def status(self) -> VehicleStatus:
         return self.state
@@ -113,6 +115,19 @@ class FakeAutopilot:
     def clear_mission(self) -> tuple[int, str]:
         self.calls.append(("clear_mission",))
         return self.replace_mission([])
+
+    def geo_items(self, mission_type: int) -> list:
+        return list(self.geo.get(mission_type, []))
+
+    def replace_geo(self, mission_type: int, items: list) -> tuple[int, str]:
+        self.calls.append(("replace_geo", mission_type, len(items)))
+        try:
+            if mission_type == mavlink.MAV_MISSION_TYPE_FENCE:
+                zones_from_items(items)
+        except ValueError as exc:
+            return mavlink.MAV_MISSION_INVALID, str(exc)
+        self.geo[mission_type] = list(items)
+        return mavlink.MAV_MISSION_ACCEPTED, ""
 
     def set_current(self, seq: int) -> bool:
         self.calls.append(("set_current", seq))

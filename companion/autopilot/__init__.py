@@ -20,8 +20,9 @@ Failsafes (parameters, see `PARAMS`): ground-station heartbeat lost for FS_GCS_T
 -> FS_GCS_ACTION (1 return, 2 hold, 3 land, 0 continue), it stays in that mode when the
 link comes back; GPS lost -> hold on dead reckoning, resuming the mission when the fix
 returns, land when the position is no longer valid; estimator diverged -> land; geofence
-(GF_RADIUS_M about home, GF_ALT_MAX_M above home) -> return; battery below BATT_LOW_PCT ->
-return, below BATT_CRIT_PCT -> land.
+(GF_RADIUS_M about home, GF_ALT_MAX_M above home, the uploaded polygons and circles, as
+FENCE_TYPE says) -> FENCE_ACTION (`fence.py`); battery below BATT_LOW_PCT -> return, below
+BATT_CRIT_PCT -> land. A return goes to the nearest of home and the rally points.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from collections import deque
 
 from companion.autopilot.commands import Commands
 from companion.autopilot.failsafes import Failsafes
+from companion.autopilot.fence import Geofence
 from companion.autopilot.mission_exec import MissionExecution
 from companion.autopilot.modes import Modes
 from companion.autopilot.state import (
@@ -59,6 +61,8 @@ from companion.autopilot.state import (
 )
 from companion.battery import Battery
 from companion.interfaces import Event, VehicleStatus
+from core.mission.fence import GeoItem
+from core.mission.model import FenceZone
 from core.mission.plan import MissionItem
 
 __all__ = [
@@ -70,7 +74,7 @@ __all__ = [
 ]  # fmt: skip
 
 
-class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes):
+class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes, Geofence):
     """Implements `companion.interfaces.Autopilot` over a NavState stream.
 
     The parts (commands, modes, mission execution, failsafes) are mixins over one shared
@@ -82,6 +86,10 @@ class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes):
         self.p.update(params or {})
         self.s = _State()
         self.items: list[MissionItem] = []
+        self.fence_items: list[GeoItem] = []  # as uploaded (mission type FENCE)
+        self.fence_zones: tuple[FenceZone, ...] = ()
+        self._fence_geometry = None  # the zones in NED about home, built when first needed
+        self.rally_items: list[GeoItem] = []  # as uploaded (mission type RALLY)
         self.home: tuple[float, float, float] | None = None
         self.nav: NavState | None = None
         self.battery = Battery()

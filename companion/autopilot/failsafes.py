@@ -3,8 +3,6 @@ geofence and battery, each recorded once and said as a CRITICAL STATUSTEXT."""
 
 from __future__ import annotations
 
-import math
-
 from companion.autopilot.state import (
     CRITICAL,
     LANDED_ON_GROUND,
@@ -67,17 +65,7 @@ class Failsafes:
                 "gcs", f"no ground-station heartbeat for {silent:.1f} s"
             ):
                 self._act(int(p["FS_GCS_ACTION"]), "GCS failsafe", nav)
-        if p["GF_ENABLE"] >= 0.5:
-            outside = (
-                math.hypot(nav.pos_ned_m[0], nav.pos_ned_m[1]) > p["GF_RADIUS_M"]
-                or -nav.pos_ned_m[2] > p["GF_ALT_MAX_M"]
-            )
-            if outside and s.mode not in ("return", "land"):
-                if self._failsafe("geofence", "outside the geofence: returning"):
-                    self._start_return("geofence")
-            elif not outside and "geofence" in s.failsafes:
-                s.failsafes.remove("geofence")  # back inside: the next breach fires again
-                self.say("inside the geofence again", NOTICE)
+        self._geofence(nav)  # companion/autopilot/fence.py: FENCE_TYPE, FENCE_ACTION
         pct = self.battery.remaining_pct
         if pct <= p["BATT_CRIT_PCT"] and s.mode != "land":
             if self._failsafe("battery-critical", f"battery {pct} %: landing"):

@@ -1,5 +1,13 @@
 """Mission execution: the mission installed (checked, atomically), started, and flown
-item by item along the plan of `core.mission.plan`."""
+item by item along the plan of `core.mission.plan`.
+
+DO_JUMP (177) as ArduPilot's: param1 the item to go on from, param2 how many times to
+jump (-1 for ever), so the items between are flown param2 + 1 times; each jump says
+so and makes the target the current item (MISSION_CURRENT); once its jumps are done
+the DO_JUMP is passed. The counts start again when the mission is (re)started from its
+beginning or replaced. Camera items are said (STATUSTEXT, and so the log's events) and
+passed. When the last item is done the vehicle says "mission complete" and what it does
+next: holds at the last waypoint, or returns, or lands."""
 
 from __future__ import annotations
 
@@ -18,6 +26,8 @@ from companion.autopilot.state import (
 )
 from companion.interfaces import CommandResult, Event
 from core.mission.plan import MissionItem, MissionLimits, PlanStep, build_plan, check_items
+
+JUMP_PASSES_MAX = 10_000  # items passed in one control step before a jump loop is stopped
 
 
 class MissionExecution:
@@ -45,6 +55,7 @@ class MissionExecution:
             self.say("mission replaced in flight: holding", WARNING)
             self._set_mode("hold", "mission replaced")
         self.items = list(items)
+        self.s.jumps_done = {}
         self.s.mission_started = self.s.mission_complete = False
         self.s.plan, self.s.leg = [], None
         self._set_current(0)
@@ -84,6 +95,8 @@ class MissionExecution:
         self._set_mode("mission")
         start = first if first is not None else (self.mission_seq if not self.s.mission_complete
                                                  else 0)  # fmt: skip
+        if first is not None or self.s.mission_complete or start == 0:
+            self.s.jumps_done = {}  # started again from the beginning: jumps counted anew
         self.s.mission_complete = False
         self.s.mission_started = True
         self._start_plan_at(start)
@@ -114,9 +127,23 @@ class MissionExecution:
                 s.rtl_phase = ""
             else:
                 return self._takeoff_target(nav, s.takeoff_alt_m)
+        passes = 0
         while s.plan_index < len(s.plan):
+            passes += 1
+            if passes > JUMP_PASSES_MAX:
+                self.say("mission: jumps go round without a NAV item: holding", WARNING)
+                s.plan_index = len(s.plan)
+                break
             step = s.plan[s.plan_index]
             self._set_current(step.seq)
+            if step.kind == "jump":
+                if not self._jump(step):
+                    self._reached(step)
+                continue
+            if step.kind == "camera":
+                self.say(f"item {step.seq} {step.note} (logged: no camera on board)")
+                self._reached(step)
+                continue
             if step.kind == "speed":
                 if step.speed_mps is not None:
                     s.speed_mps = step.speed_mps
@@ -159,10 +186,24 @@ class MissionExecution:
                 continue
             return self._fly_target(s.leg.start_ned_m, t, yaw_deg=step.yaw_deg)
         if not s.mission_complete:
-            s.mission_complete = True
-            self.say("mission complete: holding at the last item")
-            s.hold_point = nav.pos_ned_m
+            self._mission_done(None)
         return self._fly_target(None, s.hold_point)
+
+    def _jump(self, step: PlanStep) -> bool:
+        """Jump if the DO_JUMP has jumps left (True), else False: pass it."""
+        s = self.s
+        done = s.jumps_done.get(step.seq, 0)
+        if step.repeat != -1 and done >= step.repeat:
+            return False
+        target = next((i for i, st in enumerate(s.plan) if st.seq == step.jump_seq), None)
+        if target is None:  # refused at upload (check_items); kept safe here
+            return False
+        s.jumps_done[step.seq] = done + 1
+        times = "for ever" if step.repeat == -1 else f"{done + 1} of {step.repeat}"
+        self.say(f"item {step.seq}: jump to item {step.jump_seq} ({times})")
+        s.plan_index, s.leg = target, None
+        self._set_current(step.jump_seq)
+        return True
 
     def _reached(self, step: PlanStep) -> None:
         self._emit(Event(kind="reached", seq=step.seq))
@@ -171,6 +212,23 @@ class MissionExecution:
         self.s.plan_index += 1
         self.s.leg = None
         if self.s.plan_index >= len(self.s.plan):
-            self.s.mission_complete = True
+            self._mission_done(step)
         else:
             self._set_current(self.s.plan[self.s.plan_index].seq)
+
+    def _mission_done(self, last: PlanStep | None) -> None:
+        """The last item is done: say so, once, and what comes next. Called from
+        `_reached` (the flag used to be set there with nothing said, issue 19)."""
+        s = self.s
+        if s.mission_complete:
+            return
+        s.mission_complete = True
+        kind = last.kind if last is not None else ""
+        if kind in ("rtl", "land"):  # the caller returns or lands next
+            self.say(f"mission complete: {'returning' if kind == 'rtl' else 'landing'}")
+            return
+        self.say("mission complete: holding at the last item")
+        if kind in ("waypoint", "loiter"):
+            s.hold_point = last.target_ned_m
+        elif self.nav is not None:
+            s.hold_point = self.nav.pos_ned_m

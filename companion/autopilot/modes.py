@@ -79,7 +79,9 @@ class Modes:
         self._set_mode("return", why)
         self.s.rtl_phase = "climb"
         n = self.nav.pos_ned_m
-        self.s.hold_point = (n[0], n[1], min(n[2], -self.p["RTL_ALT_M"]))
+        # home or the nearest rally point (fence.py), at RTL_ALT_M or the rally altitude
+        self.s.return_ne_m, alt_m, self.s.return_name = self._return_point(n)
+        self.s.hold_point = (n[0], n[1], min(n[2], -max(self.p["RTL_ALT_M"], alt_m)))
 
     # -- targets -----------------------------------------------------------------------
     def _yaw(self, yaw_deg: float | None = None) -> float | None:
@@ -114,11 +116,12 @@ class Modes:
             else:
                 return self._fly_target(None, s.hold_point)
         if s.rtl_phase == "home":
-            home_pt = (0.0, 0.0, s.hold_point[2])
-            if math.hypot(nav.pos_ned_m[0], nav.pos_ned_m[1]) <= self.p["WPNAV_RADIUS"]:
+            (north_m, east_m), pos = s.return_ne_m, nav.pos_ned_m
+            home_pt = (north_m, east_m, s.hold_point[2])
+            if math.hypot(pos[0] - north_m, pos[1] - east_m) <= self.p["WPNAV_RADIUS"]:
                 s.rtl_phase = "land"
-                s.hold_point = (0.0, 0.0, nav.pos_ned_m[2])
-                self.say("home reached: landing")
+                s.hold_point = (north_m, east_m, pos[2])
+                self.say(f"{s.return_name} reached: landing")
             else:
                 return self._fly_target(s.hold_point, home_pt)
         return self._land_target(nav)

@@ -92,6 +92,13 @@ PARAMS: dict[str, ParamSpec] = {
                   description="magnetometer hard-iron offset y, gauss"),
         ParamSpec(name="COMPASS_OFS_Z", default=0.0, min=-2.0, max=2.0,
                   description="magnetometer hard-iron offset z, gauss"),
+        ParamSpec(name="FENCE_ACTION", default=1, min=0, max=5, integer=True,
+                  allowed=(0, 1, 2, 4),  # 3 and 5 are SmartRTL, which this vehicle lacks
+                  description="fence breach: 0 report only, 1 RTL or land, 2 land, "
+                              "4 brake or land (ArduCopter's numbers)"),
+        ParamSpec(name="FENCE_TYPE", default=7, min=0, max=7, integer=True,
+                  description="fences enforced, bits: 1 ceiling, 2 circle about home, "
+                              "4 uploaded polygons and circles"),
     )
 }  # fmt: skip
 # Whole numbers only (a choice, a switch, a percentage, a count): INT32 on the wire.
@@ -152,3 +159,6 @@ class _State:
     gps_hold: bool = False  # holding because the GPS was lost; resume when it returns
     resume_mode: str = "hold"  # the mode to resume when the GPS returns
     failsafes: list[str] = field(default_factory=list)
+    return_ne_m: tuple[float, float] = (0.0, 0.0)  # where the return goes: home or rally
+    return_name: str = "home"
+    jumps_done: dict[int, int] = field(default_factory=dict)  # DO_JUMP seq -> jumps made

@@ -24,7 +24,12 @@ from core.geodesy import distance_bearing, geodetic2ned
 from core.mission.limits import MissionLimits
 from core.mission.model import (
     ABSOLUTE_ALT_FRAMES,
+    CAMERA_COMMANDS,
     DO_CHANGE_SPEED,
+    DO_DIGICAM_CONTROL,
+    DO_JUMP,
+    DO_SET_CAM_TRIGG_DIST,
+    IMAGE_START_CAPTURE,
     NAV_LAND,
     NAV_LOITER_TIME,
     NAV_RETURN_TO_LAUNCH,
@@ -56,12 +61,16 @@ def home_item(items: list[MissionItem]) -> MissionItem | None:
     return None
 
 
-# The commands `build_plan` flies. The item model also takes DO_JUMP and camera items (a
-# ground station reads them from QGC files); until the vehicle executes them it refuses
-# them, as it did before the model took them, rather than skip them without a word.
+# The commands `build_plan` turns into steps: the NAV items and DO_CHANGE_SPEED are
+# flown, DO_JUMP is executed with its repeat count, camera items (QGC surveys write them)
+# are accepted and logged: this vehicle carries no camera. A command of the item model
+# that is not here is refused at upload rather than skipped without a word.
 FLOWN_COMMANDS = frozenset(
-    {NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED}
-)
+    {NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED,
+     DO_JUMP} | CAMERA_COMMANDS
+)  # fmt: skip
+NAV_COMMANDS = frozenset({NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
+                          NAV_RETURN_TO_LAUNCH})  # fmt: skip
 
 
 def make_item(**fields) -> tuple[MissionItem | None, int, str]:
@@ -99,6 +108,9 @@ def check_items(
     if [it.seq for it in items] != list(range(len(items))):
         return mavlink.MAV_MISSION_INVALID_SEQUENCE, "items are not numbered 0..n-1 in order"
     skip = home_item(items)
+    jump = _check_jumps(items, skip)
+    if jump:
+        return mavlink.MAV_MISSION_INVALID_PARAM1, jump
     if skip is not None and home is not None:
         dist, _ = distance_bearing(home[0], home[1], skip.lat_deg, skip.lon_deg)
         if dist > limits.fence_radius_m:
@@ -132,17 +144,51 @@ def check_items(
     return mavlink.MAV_MISSION_ACCEPTED, ""
 
 
+def _check_jumps(items: list[MissionItem], skip: MissionItem | None) -> str:
+    """Why a DO_JUMP cannot be executed ("" when all can): its target must be another
+    item of the mission, not home, and a jump back must pass a NAV item on its way (a
+    loop of DO items alone would never end)."""
+    for it in items:
+        if it.command != DO_JUMP:
+            continue
+        target = int(it.param1)
+        if not 0 <= target < len(items) or target == it.seq or items[target] is skip:
+            return (f"item {it.seq}: DO_JUMP to item {target}, which is not another item of "
+                    f"the mission (1..{len(items) - 1})")  # fmt: skip
+        if target < it.seq and not any(
+            items[k].command in NAV_COMMANDS for k in range(target, it.seq)
+        ):
+            return f"item {it.seq}: DO_JUMP back to item {target} passes no NAV item"
+    return ""
+
+
+def camera_text(it: MissionItem) -> str:
+    """What a camera item asks for, in words (it is logged, not executed)."""
+    if it.command == DO_SET_CAM_TRIGG_DIST:
+        return f"trigger every {it.param1:g} m" if it.param1 > 0 else "distance trigger off"
+    if it.command == DO_DIGICAM_CONTROL:
+        return "take a picture"
+    if it.command == IMAGE_START_CAPTURE:
+        count = "" if math.isnan(it.param3) or it.param3 <= 0 else f", {it.param3:g} images"
+        every = "" if math.isnan(it.param2) or it.param2 <= 0 else f" every {it.param2:g} s"
+        return f"start capture{every}{count}"
+    return "stop capture"
+
+
 @dataclass(frozen=True, kw_only=True)
 class PlanStep:
     """One thing to do, in NED metres about home. `seq` is the mission item's."""
 
     seq: int
-    kind: str  # "takeoff", "waypoint", "loiter", "land", "rtl", "speed"
+    kind: str  # "takeoff", "waypoint", "loiter", "land", "rtl", "speed", "jump", "camera"
     target_ned_m: tuple[float, float, float] | None = None  # None: where the vehicle is
     hold_s: float = 0.0
     radius_m: float = 1.0
     speed_mps: float | None = None
     yaw_deg: float | None = None  # None: keep the yaw behaviour
+    jump_seq: int = -1  # a jump's target item
+    repeat: int = 0  # a jump's repeat count, -1 for ever (ArduPilot's)
+    note: str = ""  # a camera item, in words
 
 
 def _target(
@@ -187,4 +233,10 @@ def build_plan(
         elif it.command == DO_CHANGE_SPEED:
             speed = it.param2 if it.param2 > 0 else None
             steps.append(PlanStep(seq=it.seq, kind="speed", speed_mps=speed))
+        elif it.command == DO_JUMP:
+            steps.append(PlanStep(seq=it.seq, kind="jump", jump_seq=int(it.param1),
+                                  repeat=int(it.param2)))  # fmt: skip
+        elif it.command in CAMERA_COMMANDS:
+            steps.append(PlanStep(seq=it.seq, kind="camera",
+                                  note=f"{it.command_name}: {camera_text(it)}"))  # fmt: skip
     return steps

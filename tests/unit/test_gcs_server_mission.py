@@ -349,21 +349,73 @@ def test_set_current_goes_to_the_autopilot_and_answers_mission_current(rig):
     assert ap.called("command")[-1][1] == 224
 
 
-def test_empty_fence_and_rally_are_accepted_and_non_empty_refused(rig):
+def _e7(lat_deg, lon_deg):
+    return round(lat_deg * 1e7), round(lon_deg * 1e7)
+
+
+# A fence as QGC sends it: a 4-vertex inclusion polygon (5001, param1 = vertex count),
+# an exclusion circle of 20 m (5004); one rally point (5100, altitude above home).
+FENCE = [
+    (k, 0, 5001, 0, 1, 4.0, 0, 0, 0, *_e7(LAT + dn, LON + de), 0.0)
+    for k, (dn, de) in enumerate(((-1e-3, -1e-3), (1e-3, -1e-3), (1e-3, 1e-3), (-1e-3, 1e-3)))
+]
+FENCE.append((4, 0, 5004, 0, 1, 20.0, 0, 0, 0, *_e7(LAT + 5e-4, LON), 0.0))
+RALLY = [(0, 3, 5100, 0, 1, 0, 0, 0, 0, *_e7(LAT - 5e-4, LON), 25.0)]  # fmt: skip
+
+
+def download_type(gs: GroundStation, mission_type: int) -> list:
+    gs.send(M.MAVLink_mission_request_list_message(1, 1, mission_type))
+    count = gs.expect("MISSION_COUNT", lambda m: m.mission_type == mission_type)
+    items = []
+    for seq in range(count.count):
+        gs.send(M.MAVLink_mission_request_int_message(1, 1, seq, mission_type))
+        items.append(gs.expect("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s))
+    gs.send(M.MAVLink_mission_ack_message(1, 1, 0, mission_type))
+    return items
+
+
+def test_fence_and_rally_upload_download_round_trip_and_clear(rig):
     ap, server, gs, clock = rig
-    for mission_type in (1, 2):
-        gs.send(M.MAVLink_mission_count_message(1, 1, 0, mission_type))
-        ack = gs.expect("MISSION_ACK", lambda m, t=mission_type: m.mission_type == t)
-        assert ack.type == 0
-        gs.send(M.MAVLink_mission_count_message(1, 1, 2, mission_type))
-        ack = gs.expect("MISSION_ACK", lambda m, t=mission_type: m.mission_type == t)
-        assert ack.type == 3  # UNSUPPORTED
-        gs.send(M.MAVLink_mission_request_list_message(1, 1, mission_type))
-        count = gs.expect("MISSION_COUNT", lambda m, t=mission_type: m.mission_type == t)
-        assert count.count == 0
-        gs.send(M.MAVLink_mission_clear_all_message(1, 1, mission_type))
-        assert gs.expect("MISSION_ACK", lambda m, t=mission_type: m.mission_type == t).type == 0
-    assert ap.calls == []
+    assert upload(gs, WIRE) == 0
+    assert upload(gs, FENCE, mission_type=1) == 0
+    assert upload(gs, RALLY, mission_type=2) == 0
+    assert ap.called("replace_geo") == [("replace_geo", 1, 5), ("replace_geo", 2, 1)]
+    fence = download_type(gs, 1)
+    assert [fields(m) for m in fence] == [fields(on_wire(item_int(r, 1))) for r in FENCE]
+    assert all(m.mission_type == 1 for m in fence)
+    (rally,) = download_type(gs, 2)
+    assert fields(rally) == fields(on_wire(item_int(RALLY[0], 2))) and rally.mission_type == 2
+    assert len(download(gs)) == len(WIRE)  # the mission is untouched
+    gs.send(M.MAVLink_mission_clear_all_message(1, 1, 1))  # the fence only
+    assert gs.expect("MISSION_ACK", lambda m: m.mission_type == 1).type == 0
+    assert download_type(gs, 1) == [] and len(download_type(gs, 2)) == 1
+    gs.send(M.MAVLink_mission_clear_all_message(1, 1, 255))  # MAV_MISSION_TYPE_ALL
+    assert gs.expect("MISSION_ACK", lambda m: m.mission_type == 255).type == 0
+    assert download_type(gs, 2) == [] and download(gs) == []
+    assert upload(gs, RALLY, mission_type=2) == 0
+    assert upload(gs, [], mission_type=2) == 0  # count 0 clears
+    assert download_type(gs, 2) == []
+
+
+@pytest.mark.parametrize(
+    ("rows", "mission_type", "code", "words"),
+    [
+        (FENCE[:3], 1, 5, "polygon of 4 vertices"),  # MAV_MISSION_INVALID: a broken polygon
+        ([(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0)], 1, 3, "not a fence item"),  # UNSUPPORTED
+        ([(0, 0, 5003, 0, 1, -5.0, 0, 0, 0, 0, 0, 0)], 1, 6, "radius"),  # INVALID_PARAM1
+        ([(0, *FENCE[4][1:])], 2, 3, "not a rally item"),
+    ],
+)
+def test_a_bad_fence_or_rally_is_refused_with_its_code_and_the_old_kept(
+    rig, rows, mission_type, code, words
+):
+    ap, server, gs, clock = rig
+    good = FENCE if mission_type == 1 else RALLY
+    assert upload(gs, good, mission_type=mission_type) == 0
+    gs.forget()
+    assert upload(gs, rows, mission_type=mission_type) == code
+    assert gs.expect("STATUSTEXT", lambda m: words in m.text)
+    assert len(download_type(gs, mission_type)) == len(good)
 
 
 def test_a_request_beyond_the_mission_is_answered_invalid_sequence(rig):
