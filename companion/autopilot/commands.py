@@ -159,6 +159,9 @@ class Commands:
         n, e, d = (float(v) for v in geodetic2ned(lat, lon, alt_msl, *self.home))
         if math.hypot(n, e) > self.p["GF_RADIUS_M"] or -d > self.p["GF_ALT_MAX_M"]:
             return CommandResult(DENIED, "go-to refused: outside the geofence")
+        breach = self.fence_breach((n, e, d))  # the uploaded zones (fence.py), as ArduCopter
+        if breach:
+            return CommandResult(DENIED, f"go-to refused: the point is {breach}")
         self.s.goto_point = (n, e, min(d, -1.0))
         self._set_mode("guided", f"go to {n:.1f} N {e:.1f} E {-d:.1f} m")
         return CommandResult(ACCEPTED)

@@ -20,7 +20,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.autopilot.state import CRITICAL, NOTICE, NavState
+from companion.autopilot.state import NOTICE, NavState
 from core.geodesy import geodetic2ned
 from core.mission.fence import (
     FENCE_TYPE,
@@ -107,8 +107,7 @@ class Geofence:
             self.s.hold_point = nav.pos_ned_m
         elif action == 4:
             self._set_mode("hold", "geofence")
-        else:
-            self.say("geofence breached: FENCE_ACTION 0, no action", CRITICAL)
+        # 0: report only; the FAILSAFE text has said it
 
     # -- rally points --------------------------------------------------------------------
     def _return_point(self, pos_ned_m) -> tuple[tuple[float, float], float, str]:
