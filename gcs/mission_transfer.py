@@ -10,6 +10,13 @@ MISSION_ACK. Clear: MISSION_CLEAR_ALL -> MISSION_ACK, resent on timeout.
 
 Item numbering on the wire (see `core.mission.model`): with an ArduPilot vehicle, seq 0
 is home and item k is seq k; otherwise item k is seq k - 1 and no home is sent.
+
+Geofence and rally points go the same way with mission types FENCE and RALLY, as the
+items of `core.mission.fence` (polygons vertex by vertex, circles, rally points), after
+the mission: `upload_mission` sends them when the mission has them, or always when asked
+(`fence_and_rally=True`: a QGC .plan, whose empty fence clears the vehicle's, as QGC
+does). `download_mission(fence_and_rally=True)` reads them back; a vehicle that answers
+MAV_MISSION_UNSUPPORTED for them has none.
 """
 
 from __future__ import annotations
@@ -21,16 +28,27 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from core.errors import LinkTimeout, VehicleRefused
 from core.mavlink import (
     WireItem,
+    e7_to_deg,
     home_from_wire,
     home_to_wire,
     item_from_wire,
     item_to_wire,
     wire_from_message,
 )
+from core.mission.fence import (
+    GeoItem,
+    fence_items,
+    rally_from_items,
+    rally_items,
+    zones_from_items,
+)
 from core.mission.model import Mission
 from gcs.link import Link, enum_text
 
 MISSION_TYPE = mavlink2.MAV_MISSION_TYPE_MISSION
+FENCE_TYPE = mavlink2.MAV_MISSION_TYPE_FENCE
+RALLY_TYPE = mavlink2.MAV_MISSION_TYPE_RALLY
+TYPE_NAMES = {MISSION_TYPE: "mission", FENCE_TYPE: "fence", RALLY_TYPE: "rally"}
 
 
 def sends_home_item(link: Link) -> bool:
@@ -55,7 +73,7 @@ def mission_from_wire(items: list[WireItem], *, home_item: bool) -> Mission:
     return Mission(items=flown, home=home)
 
 
-def _send_item(link: Link, wire: WireItem) -> None:
+def _send_item(link: Link, wire: WireItem, mission_type: int = MISSION_TYPE) -> None:
     sysid, compid = link.target
     link.mav.mission_item_int_send(
         sysid,
@@ -72,21 +90,40 @@ def _send_item(link: Link, wire: WireItem) -> None:
         wire.x,
         wire.y,
         wire.z,
-        MISSION_TYPE,
+        mission_type,
     )
 
 
-def _mission_message_for_us(link: Link, msg) -> bool:
-    return link.is_for_us(msg) and getattr(msg, "mission_type", MISSION_TYPE) == MISSION_TYPE
+def _mission_message_for_us(link: Link, msg, mission_type: int = MISSION_TYPE) -> bool:
+    return link.is_for_us(msg) and getattr(msg, "mission_type", MISSION_TYPE) == mission_type
 
 
-def upload_mission(link: Link, mission: Mission, *, progress=None) -> int:
-    """Upload `mission`; returns the number of wire items sent. `progress(sent, total)`."""
-    sysid, compid = link.target
+def upload_mission(
+    link: Link, mission: Mission, *, progress=None, fence_and_rally: bool | None = None
+) -> int:
+    """Upload `mission`; returns the number of wire items sent. `progress(sent, total)`.
+    Then its geofence and rally points: when it has them (`fence_and_rally` None), always
+    (True: an empty list clears the vehicle's), or never (False)."""
     items = wire_items(mission, home_item=sends_home_item(link))
+    count = _upload(link, items, MISSION_TYPE, progress=progress, mission=mission)
+    for mission_type, geo, has in (
+        (FENCE_TYPE, fence_items(mission.fence), bool(mission.fence)),
+        (RALLY_TYPE, rally_items(mission.rally), bool(mission.rally)),
+    ):
+        if fence_and_rally or (fence_and_rally is None and has):
+            _upload(link, [item_to_wire(g, seq=g.seq) for g in geo], mission_type)
+    return count
+
+
+def _upload(
+    link: Link, items: list[WireItem], mission_type: int, *, progress=None, mission=None
+) -> int:
+    """One list of one mission type: MISSION_COUNT, the items asked for, MISSION_ACK."""
+    sysid, compid = link.target
+    what = f"{TYPE_NAMES[mission_type]} upload"
     count = len(items)
     timing = link.timing
-    link.mav.mission_count_send(sysid, compid, count, MISSION_TYPE)
+    link.mav.mission_count_send(sysid, compid, count, mission_type)
     last_sent: WireItem | None = None
     highest_sent = -1
     silent_timeouts = 0
@@ -101,36 +138,41 @@ def upload_mission(link: Link, mission: Mission, *, progress=None) -> int:
             if silent_timeouts > timing.mission_retries:
                 stage = "MISSION_COUNT" if last_sent is None else f"item {last_sent.seq}"
                 raise LinkTimeout(
-                    f"mission upload: no answer to {stage} after {timing.mission_retries} "
+                    f"{what}: no answer to {stage} after {timing.mission_retries} "
                     f"retries of {timing.mission_timeout_s:g} s"
                 )
             if last_sent is None:
-                link.mav.mission_count_send(sysid, compid, count, MISSION_TYPE)
+                link.mav.mission_count_send(sysid, compid, count, mission_type)
             else:
-                _send_item(link, last_sent)
+                _send_item(link, last_sent, mission_type)
             deadline_s = time.monotonic() + timing.mission_timeout_s
             continue
         kind = msg.get_type()
         if kind not in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"):
             continue
-        if not _mission_message_for_us(link, msg):
+        if not _mission_message_for_us(link, msg, mission_type):
             continue
         if kind == "MISSION_ACK":
             if msg.type != mavlink2.MAV_MISSION_ACCEPTED:
+                where = (
+                    _refused_item(mission, last_sent, home_item=sends_home_item(link))
+                    if mission is not None
+                    else (f" at item {last_sent.seq}" if last_sent is not None else "")
+                )
                 raise VehicleRefused(
-                    f"mission upload: {enum_text('MAV_MISSION_RESULT', msg.type)}"
-                    + _refused_item(mission, last_sent, home_item=sends_home_item(link))
+                    f"{what}: {enum_text('MAV_MISSION_RESULT', msg.type)}"
+                    + where
                     + (f"; the vehicle said: {'; '.join(said)}" if said else "")
                 )
             if highest_sent == count - 1:
                 return count
             raise VehicleRefused(
-                f"mission upload: the vehicle accepted after {highest_sent + 1} of {count} items"
+                f"{what}: the vehicle accepted after {highest_sent + 1} of {count} items"
             )
         if not 0 <= msg.seq < count:
-            raise VehicleRefused(f"mission upload: the vehicle asked for item {msg.seq} of {count}")
+            raise VehicleRefused(f"{what}: the vehicle asked for item {msg.seq} of {count}")
         last_sent = items[msg.seq]
-        _send_item(link, last_sent)
+        _send_item(link, last_sent, mission_type)
         highest_sent = max(highest_sent, msg.seq)
         if progress is not None:
             progress(msg.seq + 1, count)
@@ -151,7 +193,9 @@ def _refused_item(mission: Mission, last_sent: WireItem | None, *, home_item: bo
     return f" at item {seq} ({item.command_name} {item.command}{where})"
 
 
-def _request_with_retries(link: Link, send, accept, *, timeout_s: float, what: str):
+def _request_with_retries(
+    link: Link, send, accept, *, timeout_s: float, what: str, mission_type: int = MISSION_TYPE
+):
     """send(); wait for a message accept(msg) is True for; resend on timeout, bounded."""
     retries = link.timing.mission_retries
     for _ in range(retries + 1):
@@ -163,7 +207,7 @@ def _request_with_retries(link: Link, send, accept, *, timeout_s: float, what: s
                 break
             if (
                 msg.get_type() == "MISSION_ACK"
-                and _mission_message_for_us(link, msg)
+                and _mission_message_for_us(link, msg, mission_type)
                 and msg.type != mavlink2.MAV_MISSION_ACCEPTED
             ):
                 raise VehicleRefused(f"{what}: {enum_text('MAV_MISSION_RESULT', msg.type)}")
@@ -172,36 +216,75 @@ def _request_with_retries(link: Link, send, accept, *, timeout_s: float, what: s
     raise LinkTimeout(f"{what}: no answer after {retries} retries of {timeout_s:g} s")
 
 
-def download_mission(link: Link, *, progress=None) -> Mission:
-    """Download the vehicle's mission (home from seq 0 on an ArduPilot vehicle).
-    `progress(received, total)` after each item."""
+def download_mission(link: Link, *, progress=None, fence_and_rally: bool = False) -> Mission:
+    """Download the vehicle's mission (home from seq 0 on an ArduPilot vehicle), and with
+    `fence_and_rally` its geofence and rally points. `progress(received, total)` after
+    each mission item."""
+    items = _download(link, MISSION_TYPE, progress=progress)
+    mission = mission_from_wire(items, home_item=sends_home_item(link))
+    if not fence_and_rally:
+        return mission
+    fence, rally = (
+        [_geo_item(w, t) for w in _download(link, t, missing_ok=True)]
+        for t in (FENCE_TYPE, RALLY_TYPE)
+    )
+    return Mission(items=mission.items, home=mission.home, fence=zones_from_items(fence),
+                   rally=rally_from_items(rally))  # fmt: skip
+
+
+def _geo_item(wire: WireItem, mission_type: int) -> GeoItem:
+    try:
+        return GeoItem(seq=wire.seq, frame=wire.frame, command=wire.command,
+                       mission_type=mission_type, param1=wire.param1, param2=wire.param2,
+                       param3=wire.param3, param4=wire.param4, lat_deg=e7_to_deg(wire.x),
+                       lon_deg=e7_to_deg(wire.y), alt_m=wire.z)  # fmt: skip
+    except ValueError as error:
+        raise VehicleRefused(
+            f"{TYPE_NAMES[mission_type]} download: vehicle item {wire.seq}: {error}"
+        ) from None
+
+
+def _download(
+    link: Link, mission_type: int, *, progress=None, missing_ok: bool = False
+) -> list[WireItem]:
+    """One list of one mission type; [] when `missing_ok` and the vehicle has no such type."""
     sysid, compid = link.target
     timing = link.timing
-    count_msg = _request_with_retries(
-        link,
-        lambda: link.mav.mission_request_list_send(sysid, compid, MISSION_TYPE),
-        lambda m: m.get_type() == "MISSION_COUNT" and _mission_message_for_us(link, m),
-        timeout_s=timing.mission_timeout_s,
-        what="mission download (MISSION_REQUEST_LIST)",
-    )
+    what = f"{TYPE_NAMES[mission_type]} download"
+    try:
+        count_msg = _request_with_retries(
+            link,
+            lambda: link.mav.mission_request_list_send(sysid, compid, mission_type),
+            lambda m: (
+                m.get_type() == "MISSION_COUNT" and _mission_message_for_us(link, m, mission_type)
+            ),
+            timeout_s=timing.mission_timeout_s,
+            what=f"{what} (MISSION_REQUEST_LIST)",
+            mission_type=mission_type,
+        )
+    except VehicleRefused as refused:
+        if missing_ok and "UNSUPPORTED" in str(refused):
+            return []
+        raise
     items: list[WireItem] = []
     for seq in range(count_msg.count):
         msg = _request_with_retries(
             link,
-            lambda seq=seq: link.mav.mission_request_int_send(sysid, compid, seq, MISSION_TYPE),
+            lambda seq=seq: link.mav.mission_request_int_send(sysid, compid, seq, mission_type),
             lambda m, seq=seq: (
                 m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                and _mission_message_for_us(link, m)
+                and _mission_message_for_us(link, m, mission_type)
                 and m.seq == seq
             ),
             timeout_s=timing.mission_item_timeout_s,
-            what=f"mission download (item {seq})",
+            what=f"{what} (item {seq})",
+            mission_type=mission_type,
         )
         items.append(wire_from_message(msg))
         if progress is not None:
             progress(len(items), count_msg.count)
-    link.mav.mission_ack_send(sysid, compid, mavlink2.MAV_MISSION_ACCEPTED, MISSION_TYPE)
-    return mission_from_wire(items, home_item=sends_home_item(link))
+    link.mav.mission_ack_send(sysid, compid, mavlink2.MAV_MISSION_ACCEPTED, mission_type)
+    return items
 
 
 def clear_mission(link: Link) -> None:

@@ -78,7 +78,7 @@ def summary_json(mission: Mission, summary: MissionSummary, *, fmt: str) -> str:
 def _fence_lines(mission: Mission) -> list[str]:
     lines = []
     if mission.fence:
-        lines += ["", f"geofence: {len(mission.fence)} zones (the vehicle may not enforce them)"]
+        lines += ["", f"geofence: {len(mission.fence)} zones (uploaded with the mission)"]
     for zone in mission.fence:
         keep = "inclusion (stay inside)" if zone.inclusion else "exclusion (stay out)"
         if zone.kind == "circle":

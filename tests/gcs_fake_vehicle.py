@@ -196,6 +196,10 @@ class FakeVehicle:
 
     def _on_mission_count(self, msg) -> None:
         sysid, compid = self._gcs
+        if msg.mission_type != 0:  # no fence or rally: an empty list is fine, others not
+            result = mavlink2.MAV_MISSION_ACCEPTED if msg.count == 0 else 3  # UNSUPPORTED
+            self.conn.mav.mission_ack_send(sysid, compid, result, msg.mission_type)
+            return
         if self.mission_ack is not None:
             self.conn.mav.mission_ack_send(sysid, compid, self.mission_ack, 0)
             return
@@ -239,6 +243,9 @@ class FakeVehicle:
 
     def _on_mission_request_list(self, msg) -> None:
         sysid, compid = self._gcs
+        if msg.mission_type != 0:  # no fence or rally points: an empty list of that type
+            self.conn.mav.mission_count_send(sysid, compid, 0, msg.mission_type)
+            return
         self.conn.mav.mission_count_send(sysid, compid, len(self.mission), 0)
 
     def _send_item(self, seq: int) -> None:

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from core.mission.files import FORMATS, detect_format, format_mission, read_mission, write_mission
+from core.mission.files import (
+    FORMATS,
+    detect_format,
+    format_for_path,
+    format_mission,
+    read_mission,
+    write_mission,
+)
 from core.mission.summary import summarize
 from gcs.commands.common import (
     EXIT_OK,
@@ -60,14 +67,15 @@ def add_parsers(commands) -> None:
         "upload",
         parents=[mission_file_parent()],
         help="check a mission file and upload it",
-        description="Check a mission file and upload it with the MAVLink mission protocol.",
+        description="Check a mission file and upload it with the MAVLink mission protocol; "
+        "a .plan's geofence and rally points go too (mission types FENCE and RALLY).",
     )
     upload.set_defaults(handler=_mission_upload)
     download = mission_commands.add_parser(
         "download",
         help="download the vehicle's mission",
-        description="Download the vehicle's mission to FILE (format from the extension), "
-        "or print it as QGC WPL 110.",
+        description="Download the vehicle's mission to FILE (format from the extension; "
+        "a .plan gets the geofence and rally points too), or print it as QGC WPL 110.",
     )
     download.add_argument("file", metavar="FILE", nargs="?", help="where to write it")
     download.add_argument("--format", choices=FORMATS, help="force the file format")
@@ -91,29 +99,38 @@ def _mission_show(args: argparse.Namespace) -> int:
 
 def _mission_upload(args: argparse.Namespace) -> int:
     mission = read_checked(args)  # refused before anything is sent
+    plan = (args.format or detect_format(head(args.file), args.file)) == "plan"
     with linked(args) as link:
-        count = upload_mission(link, mission, progress=Progress("uploading"))
+        # a .plan always sends its fence and rally lists (empty ones clear the vehicle's,
+        # as QGC does); other formats have none and leave the vehicle's as they are
+        count = upload_mission(link, mission, progress=Progress("uploading"),
+                               fence_and_rally=True if plan else None)  # fmt: skip
     text = f"uploaded {len(mission.items)} items ({count} on the wire)"
-    if mission.fence or mission.rally:
-        text += (
-            f"\nnot uploaded: the file's geofence ({len(mission.fence)} zones) and rally points "
-            f"({len(mission.rally)}); the ground station sends the mission only"
-        )
-    skipped = {"fence_zones": len(mission.fence), "rally_points": len(mission.rally)}
-    result(args, text, items=len(mission.items), wire_items=count, not_uploaded=skipped)
+    if plan or mission.fence or mission.rally:
+        text += f", a geofence of {len(mission.fence)} zones and {len(mission.rally)} rally points"
+    result(args, text, items=len(mission.items), wire_items=count,
+           fence_zones=len(mission.fence), rally_points=len(mission.rally))  # fmt: skip
     return EXIT_OK
 
 
 @with_link
 def _mission_download(link: Link, args: argparse.Namespace) -> int:
-    mission = download_mission(link, progress=Progress("downloading"))
+    fmt = "plan" if args.json and args.file is None else (args.format or "wpl")
+    if args.file is not None and args.format is None:
+        fmt = format_for_path(args.file)
+    # only a .plan holds a geofence and rally points: read them back for one
+    mission = download_mission(
+        link, progress=Progress("downloading"), fence_and_rally=fmt == "plan"
+    )
     if args.file is None:
-        fmt = "plan" if args.json else (args.format or "wpl")  # --json: the .plan JSON
         print(format_mission(mission, fmt), end="")
     else:
         write_mission(mission, args.file, fmt=args.format)
-        result(args, f"downloaded {len(mission.items)} items to {args.file}",
-               items=len(mission.items), file=args.file)  # fmt: skip
+        extra = (f", a geofence of {len(mission.fence)} zones and {len(mission.rally)} rally "
+                 "points" if fmt == "plan" else "")  # fmt: skip
+        result(args, f"downloaded {len(mission.items)} items{extra} to {args.file}",
+               items=len(mission.items), fence_zones=len(mission.fence),
+               rally_points=len(mission.rally), file=args.file)  # fmt: skip
     return EXIT_OK
 
 

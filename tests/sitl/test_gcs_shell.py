@@ -1,7 +1,7 @@
 """``quad-gcs`` with no command on a terminal is the shell: driven through a real
-pseudo-terminal against a real ``quad-sitl up`` stack, it says which item of a QGC survey
-the vehicle refuses, uploads (by Tab completion),
-arms, takes off, sits idle longer than the vehicle's GCS failsafe timeout, flies the
+pseudo-terminal against a real ``quad-sitl up`` stack, it uploads a QGC survey with its
+geofence and rally point (the later flight stays inside that fence), uploads a mission by
+Tab completion, arms, takes off, sits idle longer than the vehicle's GCS failsafe timeout, flies the
 mission, lands, and the vehicle never says FAILSAFE (in the shell nor in its log)."""
 
 from __future__ import annotations
@@ -119,9 +119,8 @@ def test_the_shell_flies_a_mission_with_no_gcs_failsafe(spawn, tmp_path):
     try:
         term.expect(r"quad-gcs shell: vehicle 1 on udpout:127\.0\.0\.1:" + port, 60)
         term.expect(r"quad-gcs \w+> ")
-        term.send(f"mission upload {SURVEY}\n")  # the vehicle refuses camera items: which?
-        term.expect(r"vehicle refused: mission upload: MAV_MISSION_UNSUPPORTED.* at item 3 "
-                    r"\(DO_SET_CAM_TRIGG_DIST 206, line \d+ of ")  # fmt: skip
+        term.send(f"mission upload {SURVEY}\n")  # camera items, DO_JUMP, fence and rally
+        term.expect(r"uploaded 13 items \(14 on the wire\), a geofence of 2 zones and 1 rally")
         term.send("mission up\t")  # Tab completes the action...
         term.expect(r"mission upload")
         term.send(" shellm\t")  # ...and the file name

@@ -264,9 +264,10 @@ BAD_ITEMS = [
     ("negative hold time", dict(param1=-1.0), 6, "hold time"),
     ("negative acceptance radius", dict(param2=-1.0), 7, "radius"),
     ("unsupported command", dict(command=31000), 3, "command"),
-    # Items a ground station reads from QGC files, which this vehicle does not execute yet.
-    ("a DO_JUMP", dict(command=177, frame=2, param1=1.0, param2=2.0), 3, "DO_JUMP"),
-    ("a camera trigger", dict(command=206, frame=2, param1=15.0), 3, "DO_SET_CAM_TRIGG_DIST"),
+    # DO_JUMP and camera items are executed or logged (issue 19), bad ones refused.
+    ("a DO_JUMP to itself", dict(command=177, frame=2, param1=2.0, param2=2.0), 6, "DO_JUMP"),
+    ("a DO_JUMP count of -2", dict(command=177, frame=2, param1=1.0, param2=-2.0), 7, "repeat"),
+    ("a negative camera trigger", dict(command=206, frame=2, param1=-1.0), 6, "trigger distance"),
     ("unsupported frame", dict(frame=1), 2, "frame"),
     ("infinite param3", dict(param3=math.inf), 8, "param3"),
 ]
