@@ -102,6 +102,9 @@ class Commands:
             return "position estimate not valid"
         if self.battery.remaining_pct <= self.p["BATT_CRIT_PCT"]:
             return "battery critical"
+        breach = self.fence_breach(n.pos_ned_m)  # ArduCopter's fence pre-arm check
+        if breach:
+            return f"geofence: {breach}"
         return ""
 
     def _cmd_arm(self, force: bool) -> CommandResult:

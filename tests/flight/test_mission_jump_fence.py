@@ -146,3 +146,14 @@ def test_a_go_to_beyond_the_uploaded_fence_is_refused(hovering):
     assert not r.accepted and "outside inclusion polygon 1" in r.reason
     lat, lon = _latlon(f, 20.0, 0.0)
     assert f.autopilot.command(GOTO, (0, 0, 0, 0, lat, lon, 10.0), frame=6).accepted
+
+
+def test_arming_inside_an_exclusion_zone_is_refused_until_the_fence_is_cleared():
+    f = PipelineFlight()
+    assert f.run(30.0, until=lambda g: g.autopilot.ready_to_fly() == "")
+    around_home = FenceZone(inclusion=False, center=_latlon(f, 0.0, 0.0), radius_m=10.0)
+    assert f.autopilot.replace_geo(FENCE_TYPE, fence_items([around_home])) == (0, "")
+    r = f.autopilot.command(400, (1.0,))
+    assert not r.accepted and r.reason == "arming refused: geofence: inside exclusion circle 1"
+    assert f.autopilot.replace_geo(FENCE_TYPE, []) == (0, "")
+    assert f.autopilot.command(400, (1.0,)).accepted
