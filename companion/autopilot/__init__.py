@@ -9,7 +9,8 @@ A small explicit state machine. Modes (ArduCopter number in the heartbeat):
 | guided   | 4      | flies to a go-to point (reposition) and holds there               |
 | mission  | 3      | flies the mission items; holds at the last one if it does not land |
 | hold     | 5 / 17 | holds the position where hold began                               |
-| return   | 6      | climbs to the return altitude, flies home, lands                  |
+| return   | 6      | climbs to the return altitude, flies home (or to the nearest rally |
+|          |        | point), lands                                                     |
 | land     | 9      | descends where it is, lands, disarms                              |
 
 Every transition is an event (STATUSTEXT, Zenoh). The autopilot runs at the control

@@ -5,9 +5,11 @@ bit 2 the circle about home (GF_RADIUS_M), bit 4 the uploaded zones (polygons an
 circles, inclusion and exclusion, `core.mission.fence`), all switched by GF_ENABLE. A
 breach does what FENCE_ACTION says, with ArduCopter's numbers: 0 report only, 1 RTL (or
 land when the position is not valid), 2 land, 4 brake (our hold) or land; 3 and 5
-(SmartRTL) are refused when set, this vehicle has no SmartRTL. As in ArduCopter, a breach
-while returning or landing changes nothing, and the failsafe is cleared (and may fire
-again) once the vehicle is back inside.
+(SmartRTL) are refused when set, this vehicle has no SmartRTL. A breach while returning
+or landing changes nothing (the vehicle is already coming back or down); the failsafe is
+cleared, and may fire again, once the vehicle is back inside. Arming is refused outside
+the fence (ArduCopter's fence pre-arm check, `Commands.ready_to_fly`), and so is a go-to
+to a point outside it.
 
 Rally points: the return (RTL, a failsafe's or a mission's) goes to the nearest of home
 and the rally points, like ArduCopter with RALLY_INCL_HOME 1, climbs to RTL_ALT_M or
