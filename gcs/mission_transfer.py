@@ -287,12 +287,19 @@ def _download(
     return items
 
 
-def clear_mission(link: Link) -> None:
+def clear_mission(link: Link, *, fence_and_rally: bool = False) -> None:
+    """MISSION_CLEAR_ALL of the mission, and with `fence_and_rally` of the fence and the
+    rally points too (one clear per type, which every vehicle answers alike)."""
     sysid, compid = link.target
-    _request_with_retries(
-        link,
-        lambda: link.mav.mission_clear_all_send(sysid, compid, MISSION_TYPE),
-        lambda m: m.get_type() == "MISSION_ACK" and _mission_message_for_us(link, m),
-        timeout_s=link.timing.mission_timeout_s,
-        what="mission clear",
-    )
+    kinds = (MISSION_TYPE, FENCE_TYPE, RALLY_TYPE) if fence_and_rally else (MISSION_TYPE,)
+    for kind in kinds:
+        _request_with_retries(
+            link,
+            lambda kind=kind: link.mav.mission_clear_all_send(sysid, compid, kind),
+            lambda m, kind=kind: (
+                m.get_type() == "MISSION_ACK" and _mission_message_for_us(link, m, kind)
+            ),
+            timeout_s=link.timing.mission_timeout_s,
+            what=f"{TYPE_NAMES[kind]} clear",
+            mission_type=kind,
+        )

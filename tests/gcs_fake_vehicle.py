@@ -276,6 +276,9 @@ class FakeVehicle:
 
     def _on_mission_clear_all(self, msg) -> None:
         sysid, compid = self._gcs
+        if msg.mission_type != 0:  # no fence or rally points to clear
+            self.conn.mav.mission_ack_send(sysid, compid, 0, msg.mission_type)
+            return
         if self.mission_ack is not None:
             self.conn.mav.mission_ack_send(sysid, compid, self.mission_ack, 0)
             return

@@ -24,9 +24,9 @@ the vehicle's own frame) and answers where a horizontal position breaks them. As
 ArduCopter (AC_PolyFence_loader::breached), the vehicle must be inside every inclusion
 zone and outside every exclusion zone; the union of inclusion zones (FENCE_OPTIONS bit 1)
 is ArduPlane's only and is not offered. A point on an edge counts as inside. The
-projection is the local tangent plane at home: for zones within a few kilometres of
-home the error is centimetres (the horizon drop, d^2 / 2R, is 0.3 m at 2 km and is along
-"down", which the test ignores).
+projection is the local tangent plane at home: a point d from home lies R sin(d / R) from
+it in the plane, d^3 / (6 R^2) short, under a millimetre at 2 km (the horizon drop,
+d^2 / 2R, 0.3 m at 2 km, is along "down", which a horizontal fence does not use).
 """
 
 from __future__ import annotations

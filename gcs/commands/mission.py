@@ -81,7 +81,12 @@ def add_parsers(commands) -> None:
     download.add_argument("--format", choices=FORMATS, help="force the file format")
     download.set_defaults(handler=_mission_download)
     clear = mission_commands.add_parser(
-        "clear", help="clear the vehicle's mission", description="Clear the vehicle's mission."
+        "clear",
+        help="clear the vehicle's mission",
+        description="Clear the vehicle's mission (with --all its geofence and rally points too).",
+    )
+    clear.add_argument(
+        "--all", action="store_true", help="clear the geofence and the rally points too"
     )
     clear.set_defaults(handler=_mission_clear)
 
@@ -136,6 +141,6 @@ def _mission_download(link: Link, args: argparse.Namespace) -> int:
 
 @with_link
 def _mission_clear(link: Link, args: argparse.Namespace) -> int:
-    clear_mission(link)
-    result(args, "mission cleared")
+    clear_mission(link, fence_and_rally=args.all)
+    result(args, "mission, geofence and rally points cleared" if args.all else "mission cleared")
     return EXIT_OK

@@ -2,7 +2,8 @@
 real stack (``quad-sitl up``, real processes, MAVLink over UDP): ``quad-gcs mission
 upload`` sends its geofence and rally point with the FENCE and RALLY mission types,
 ``mission download`` gives them back unchanged, and ``quad-gcs fly`` flies the survey:
-its DO_JUMP once, its camera items logged, inside the fence, down and disarmed."""
+its DO_JUMP once, its camera items logged, inside the fence, down and disarmed; then
+``mission clear --all`` clears the mission, the fence and the rally points."""
 
 from __future__ import annotations
 
@@ -51,6 +52,12 @@ def test_a_qgc_survey_plan_with_fence_and_rally_round_trips_and_flies(spawn, tmp
     flown = _gcs(url, "fly", str(SURVEY), timeout_s=400.0)
     assert flown.returncode == 0, flown.stdout[-2000:] + flown.stderr
     assert flown.stdout.splitlines()[-1].startswith("mission complete, landed and disarmed")
+
+    cleared = _gcs(url, "mission", "clear", "--all")
+    assert cleared.returncode == 0, cleared.stderr
+    assert _gcs(url, "mission", "download", str(back_path)).returncode == 0
+    empty = read_mission(back_path)
+    assert (empty.items, empty.fence, empty.rally) == ((), (), ())
 
     stack.popen.send_signal(signal.SIGTERM)
     assert stack.popen.wait(60) == 0, stack.output
