@@ -102,6 +102,9 @@ class Commands:
             return "position estimate not valid"
         if self.battery.remaining_pct <= self.p["BATT_CRIT_PCT"]:
             return "battery critical"
+        breach = self.fence_breach(n.pos_ned_m)  # ArduCopter's fence pre-arm check
+        if breach:
+            return f"geofence: {breach}"
         return ""
 
     def _cmd_arm(self, force: bool) -> CommandResult:
@@ -159,6 +162,9 @@ class Commands:
         n, e, d = (float(v) for v in geodetic2ned(lat, lon, alt_msl, *self.home))
         if math.hypot(n, e) > self.p["GF_RADIUS_M"] or -d > self.p["GF_ALT_MAX_M"]:
             return CommandResult(DENIED, "go-to refused: outside the geofence")
+        breach = self.fence_breach((n, e, d))  # the uploaded zones (fence.py), as ArduCopter
+        if breach:
+            return CommandResult(DENIED, f"go-to refused: the point is {breach}")
         self.s.goto_point = (n, e, min(d, -1.0))
         self._set_mode("guided", f"go to {n:.1f} N {e:.1f} E {-d:.1f} m")
         return CommandResult(ACCEPTED)
