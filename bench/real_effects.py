@@ -1,7 +1,7 @@
 """Which of the real profile's effects costs the companion's attitude estimate what.
 
-In process (tests/flight_harness.py: the companion's pipeline and the simulator stepped
-together): take off to 10 m and hover for ``--seconds``, with the real sensor and GPS
+In process (sitl/closed_loop.py PipelineFlight: the companion's pipeline and the simulator
+stepped together): take off to 10 m and hover for ``--seconds``, with the real sensor and GPS
 profiles, once as they are and once with each effect removed (docs/SITL.md, "The real
 profile"); the compass offsets are set to the drawn hard iron, as the calibration before
 flight would find them. Prints roll, pitch and yaw RMSE against truth per variant.
@@ -22,12 +22,10 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "tests"))
-
-from flight_harness import Flight  # noqa: E402
 
 from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import VehicleConfig  # noqa: E402
+from sitl.closed_loop import PipelineFlight as Flight  # noqa: E402
 
 REAL = IMU_PROFILES["real"].real
 ZERO = (0.0, 0.0, 0.0)
@@ -41,7 +39,7 @@ VARIANTS = ("nothing", "motor field on the compass (M1)", "vibration (V1, V2)",
 def remove(flight: Flight, variant: str) -> None:
     v, every = flight.vehicle, variant == "all four"
     if every or variant.startswith("motor field"):
-        v.draw = replace(v.draw, mag_motor_gauss=(0.0, 0.0, 0.0))
+        v.draw = replace(v.draw, mag_motor_gauss_per_a=(0.0, 0.0, 0.0))
     if every or variant.startswith("vibration"):
         v._vibration.real = NO_VIBRATION
     if every or variant.startswith("misalignment"):

@@ -5,12 +5,14 @@ at its median rate, 222.4 Hz), ``actuator_motors``. Finds its rest (motors stopp
 (armed, on the ground) and hover windows, the hover throttle, the rotor lines of the
 accelerometer and gyro spectra (Welch), and flies the simulator in process at the same
 IMU rate: an open-loop hover at the vehicle's hover pulse, a rest with the motors
-stopped, the start-up idle and a free fall for the GPS delay. Prints a table, writes
+stopped, the start-up idle and a free fall for the GPS delay; the motors' field on the
+log's compasses (``sensor_mag``, ``battery_status``) against the drawn vehicles'. Prints
+a table, writes
 JSON (``--json``) and a figure of both spectra (``--png``). ``--fit`` prints the figures
 of the real profile's vibration model fitted to the log (sim/sensors.py REAL_IMU).
 
     python bench/sim_realism.py [--log FILE] [--seconds 60] [--seed 0] [--json FILE]
-                                [--png FILE] [--fit]
+                                [--png FILE] [--fit] [--compass-seeds 12]
 
 Exit 0 (targets met or not: the table says), 2 when the log cannot be read.
 """
@@ -24,11 +26,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
+from scipy import integrate, signal
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import Vehicle, VehicleConfig  # noqa: E402
 
 DEFAULT_LOG = REPO.parent / "shared" / "data" / "real" / "px4" / "quadrotor_local.ulg"
@@ -167,6 +170,93 @@ def fit_profile(real: dict, fs: float, w_hover_rad_s: float) -> dict:
         extra = np.clip(real[f"{name}_floor"] - white, 0.0, None)
         fit[f"{name}_broadband"] = tuple(float(v) for v in np.sqrt(extra * fs / 2))
     return fit
+
+
+def _mag_calibrated(params: dict, mag) -> tuple[np.ndarray, int]:
+    """sensor_mag (raw, body axes for CAL_MAGn_ROT 0 or -1 as in this log) through the
+    log's own CAL_MAGn offsets, scales and off-diagonals; also its priority (0: unused)."""
+    dev = int(mag["device_id"][0])
+    n = next(i for i in range(4) if params.get(f"CAL_MAG{i}_ID") == dev)
+    off = np.array([params[f"CAL_MAG{n}_{a}OFF"] for a in "XYZ"])
+    s = np.diag([params[f"CAL_MAG{n}_{a}SCALE"] for a in "XYZ"])
+    o = [params[f"CAL_MAG{n}_{a}ODIAG"] for a in "XYZ"]
+    for (i, j), v in zip(((0, 1), (0, 2), (1, 2)), o, strict=True):
+        s[i, j] = s[j, i] = v
+    raw = np.array([mag["x"], mag["y"], mag["z"]]).T
+    return (s @ (raw - off).T).T, int(params.get(f"CAL_MAG{n}_PRIO", 0))
+
+
+def log_compass(path: Path, windows: dict) -> list[dict]:
+    """(M1) the motors' field on each compass of the log: its tilt-compensated reading
+    in the hover minus the idle (0.5 A against 19.6 A), in a frame that turns with the
+    gyro's integrated yaw, so a turn of the vehicle is not taken for interference; the
+    heading shift is the compass heading's change less the gyro's."""
+    from pyulog import ULog
+    from scipy.spatial.transform import Rotation
+
+    names = ["sensor_mag", "battery_status", "vehicle_attitude", "sensor_combined"]
+    ulog = ULog(str(path), message_name_filter_list=names)
+    t0 = ulog.start_timestamp
+    d = {(x.name, x.multi_id): x.data for x in ulog.data_list}
+    bat, att, sc = d[("battery_status", 0)], d[("vehicle_attitude", 0)], d[("sensor_combined", 0)]
+    ta = (att["timestamp"] - t0) / 1e6
+    quat = np.array([att[f"q[{k}]"] for k in (1, 2, 3, 0)]).T  # scipy: x, y, z, w
+    roll, pitch = Rotation.from_quat(quat).as_euler("ZYX")[:, :0:-1].T
+    tg = (sc["timestamp"] - t0) / 1e6
+    p, q, r = (sc[f"gyro_rad[{k}]"] for k in range(3))
+    ph, th = np.interp(tg, ta, roll), np.interp(tg, ta, pitch)
+    yaw_rate = (q * np.sin(ph) + r * np.cos(ph)) / np.cos(th)  # Euler-rate map (3.19)
+    yaw_gyro = integrate.cumulative_trapezoid(yaw_rate, tg, initial=0.0)
+    out = []
+    for (name, inst), mag in sorted(d.items()):
+        if name != "sensor_mag":
+            continue
+        m, prio = _mag_calibrated(ulog.initial_parameters, mag)
+        tm = (mag["timestamp"] - t0) / 1e6
+        f, t = np.interp(tm, ta, roll), np.interp(tm, ta, pitch)
+        mx, my, mz = m.T
+        xh = mx * np.cos(t) + (my * np.sin(f) + mz * np.cos(f)) * np.sin(t)
+        yh = my * np.cos(f) - mz * np.sin(f)
+        down = -mx * np.sin(t) + (my * np.sin(f) + mz * np.cos(f)) * np.cos(t)
+        # horizontal field in a frame fixed to the ground (turned back by the gyro's yaw)
+        level = (xh + 1j * yh) * np.exp(1j * np.interp(tm, tg, yaw_gyro))
+        amps = np.interp(tm, (bat["timestamp"] - t0) / 1e6, bat["current_a"])
+        sel = {k: (tm >= a) & (tm < b) for k, (a, b) in windows.items()}
+        dh = level[sel["hover"]].mean() - level[sel["idle"]].mean()
+        dv = down[sel["hover"]].mean() - down[sel["idle"]].mean()
+        da = amps[sel["hover"]].mean() - amps[sel["idle"]].mean()
+        shift = np.angle(level[sel["hover"]].mean() / level[sel["idle"]].mean(), deg=True)
+        out.append({"instance": inst, "used": prio > 0, "delta_current_a": float(da),
+                    "field_gauss": float(math.hypot(abs(dh), dv)),
+                    "horizontal_gauss": float(abs(dh)),
+                    "mgauss_per_a": float(1000 * math.hypot(abs(dh), dv) / da),
+                    "heading_shift_deg": float(-shift)})  # fmt: skip
+    return out
+
+
+def sim_compass(fs: float, seeds: range, headings=(0.0, 90.0, 180.0, 270.0)) -> dict:
+    """(M1) per drawn vehicle and heading: the compass heading (level, tilt compensation
+    trivial) at hover less the same vehicle's with the motors stopped, as in the log."""
+
+    def heading(seed, yaw_deg, air):
+        v = Vehicle(VehicleConfig(seed=seed, sensor_profile="real", gps_profile="real",
+                                  imu_hz=fs, initial_yaw_deg=yaw_deg, startup_idle=False,
+                                  initial_altitude_m=50.0 if air else 0.0))  # fmt: skip
+        pulse = [v.hover_pulse_ms] * 4 if air else None
+        m = np.array([v.step(pulse).mag_gauss for _ in range(round(fs))]).mean(axis=0)
+        m -= v.draw.hard_iron_gauss  # as the compass calibration before flight finds it
+        return math.atan2(-m[1], m[0]), v.draw.mag_motor_gauss_per_a
+
+    shifts, per_a = [], []
+    for seed in seeds:
+        for yaw in headings:
+            h_air, k = heading(seed, yaw, True)
+            h_rest, _ = heading(seed, yaw, False)
+            shifts.append(math.degrees(abs((h_air - h_rest + math.pi) % (2 * math.pi) - math.pi)))
+        per_a.append(1000 * float(np.linalg.norm(k)))
+    return {"seeds": len(seeds), "abs_heading_shift_deg_p10_p50_p90":
+            np.percentile(shifts, [10, 50, 90]).tolist(), "max_deg": max(shifts),
+            "mgauss_per_a_range": (min(per_a), max(per_a))}  # fmt: skip
 
 
 # -- the simulator ------------------------------------------------------------------------
@@ -310,6 +400,15 @@ def table(real: dict, sim: dict, cmp: dict) -> list[dict]:
         "changes",
         sim["eph_range_m"][1] > 1.2 * sim["eph_range_m"][0],
     )
+    used = next(c for c in real["compass"] if c["used"])
+    mc = sim["compass"]
+    lo, hi = (1000 * x for x in IMU_PROFILES["real"].real.mag_motor_gauss_per_a)
+    row("compass field per amp, mG/A (log: the compass PX4 used; sim: drawn)", "-",
+        used["mgauss_per_a"], f"{lo:.1f}..{hi:.1f}", "-", None)  # fmt: skip
+    p10, p50, p90 = mc["abs_heading_shift_deg_p10_p50_p90"]
+    shift = abs(used["heading_shift_deg"])
+    row(f"compass heading shift at hover, deg (sim: p10..p90, median {p50:.1f})", "-", shift,
+        f"{p10:.1f}..{p90:.1f}", "log inside", p10 <= shift <= p90)  # fmt: skip
     return rows
 
 
@@ -376,6 +475,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the figures here")
     ap.add_argument("--png", type=Path, help="write the figure of both spectra here")
     ap.add_argument("--fit", action="store_true", help="print the fitted vibration figures")
+    ap.add_argument("--compass-seeds", type=int, default=12,
+                    help="vehicles drawn for the compass interference rows")  # fmt: skip
     args = ap.parse_args(argv)
     from pyulog.exceptions import ULogException
 
@@ -385,6 +486,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sim_realism: error: {args.log}: cannot read the log ({exc})", file=sys.stderr)
         return 2
     real = analyse_real(log)
+    real["compass"] = log_compass(args.log, real["windows_s"])
     fs = real["fs_hz"]
     win = ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, (a, b) in real["windows_s"].items())
     print(f"log: {args.log.name}, {fs:.1f} Hz, {win}, hover throttle "
@@ -398,6 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         w_hover = 1.7 * 501.5133  # sim/params.py: K_w times the hover pulse (3.1)
         print(json.dumps(fit_profile(real, fs, w_hover), indent=1))
     sim = run_sim(fs, args.seconds, args.seed)
+    sim["compass"] = sim_compass(fs, range(args.seed, args.seed + args.compass_seeds))
     cmp = compare(real, sim, fs)
     rows = table(real, sim, cmp)
     print_table(rows)

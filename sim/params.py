@@ -43,6 +43,11 @@ class VehicleParams:
     yaw_drag_nm_per_rad2s2: float = 4.4531e-7  # d (3.6), "0.44531 micro"
     rotor_inertia_kgm2: float = 8.0e-8  # J (3.5), "80 nano"
     thrust_coeff_n_per_rad2s2: float = field(default=0.0)  # 0 -> derived from hover
+    # The motors' battery current at hover (the real profile's compass interference, M1):
+    # the report gives no battery or current; 20 A is a 2.26 kg quad-rotor at about 7.5 g of
+    # thrust per electrical watt (10-12 inch propellers) on a 4S pack: 300 W / 14.8 V. The
+    # real PX4 log the real profile is fitted to draws 19.1 A above its idle in its hover.
+    hover_current_a: float = 20.0
 
     def __post_init__(self) -> None:
         if self.mass_kg <= 0 or self.arm_m <= 0 or min(self.inertia_kgm2) <= 0:

@@ -32,7 +32,7 @@ class VehicleDraw:
     misalignment: tuple[tuple[float, float, float], ...]  # rotation body -> sensor axes
     misalignment_deg: float
     hard_iron_gauss: tuple[float, float, float]
-    mag_motor_gauss: tuple[float, float, float]  # interference at hover rotor speed
+    mag_motor_gauss_per_a: tuple[float, float, float]  # (M1) field per amp of motor current
 
 
 def rotation(axis: Sequence[float], angle_rad: float) -> tuple[tuple[float, float, float], ...]:
@@ -61,7 +61,7 @@ def draw_vehicle(real: RealImu, rng: np.random.Generator) -> VehicleDraw:
     angle_deg = float(rng.uniform(0.0, real.misalignment_max_deg))
     rot = rotation(_unit(rng), math.radians(angle_deg))
     hard_iron = tuple(float(v) for v in rng.uniform(-1, 1, 3) * real.hard_iron_max_gauss)
-    size = float(rng.uniform(*real.mag_motor_gauss))
+    size = float(rng.uniform(*real.mag_motor_gauss_per_a))
     motor = tuple(size * v for v in _unit(rng))
     return VehicleDraw(gyro_bias, accel_bias, rot, angle_deg, hard_iron, motor)
 

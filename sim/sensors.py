@@ -64,7 +64,8 @@ class RealImu:
     accel_bias_max_mps2: float  # per axis, +-
     misalignment_max_deg: float  # IMU mounting: a rotation about a random axis
     hard_iron_max_gauss: float  # per axis, +-
-    mag_motor_gauss: tuple[float, float]  # |interference| at hover, random direction, ~ w^3
+    # (M1) |field per amp of the motors' current|, random direction; the current ~ w^3
+    mag_motor_gauss_per_a: tuple[float, float]
     # (C1) range limits: readings saturate here (ICM-42688-P at +-16 g, +-2000 deg/s)
     accel_range_mps2: float
     gyro_range_rad_s: float
@@ -182,7 +183,12 @@ REAL_IMU = ImuProfile(
         accel_bias_max_mps2=0.15,
         misalignment_max_deg=1.0,
         hard_iron_max_gauss=0.15,
-        mag_motor_gauss=(0.01, 0.06),
+        # 0.5-4.5 mG/A: from a compass well away from the power leads (3 % of the field
+        # at full throttle) to the compass PX4 flew with in quadrotor_local.ulg (4.5 mG/A,
+        # bench/sim_realism.py), which at our full-throttle 32.6 A is 0.147 gauss, 30 % of
+        # the field at Cork: ArduPilot's limit of an acceptable compassmot interference.
+        # At 20 A of hover current: 0.01-0.09 gauss
+        mag_motor_gauss_per_a=(0.0005, 0.0045),
         accel_range_mps2=16.0 * 9.80665,
         gyro_range_rad_s=math.radians(2000.0),
         idle_pulse_ms=0.9,

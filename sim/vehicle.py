@@ -203,6 +203,14 @@ class Vehicle:
     def hover_pulse_ms(self) -> float:
         return self.params.hover_pulse_ms
 
+    @property
+    def motor_current_a(self) -> float:
+        """(M1) The motors' battery current: I_hover mean_i (w_i / w_hover)^3, the shaft
+        power ~ w^3 drawn at a constant battery voltage."""
+        rotors = self.state[I_ROTOR : I_ROTOR + 4]
+        load = sum((w / self._w_hover) ** 3 for w in rotors) / 4.0
+        return self.params.hover_current_a * load
+
     def step(self, pulse_ms: Sequence[float] | None) -> SensorSample:
         """Hold `pulse_ms` (four widths, ms; None = motors stopped) for one IMU period."""
         p = self.params
@@ -439,9 +447,9 @@ class Vehicle:
         gyro, clipped_g = clip(gyro, real.gyro_range_rad_s)
         self.clip_counts["accel"] += clipped_a
         self.clip_counts["gyro"] += clipped_g
-        # (M1) the motors' current, ~ w^3 (power at a constant battery voltage)
-        load = sum((w / self._w_hover) ** 3 for w in rotors) / 4.0
-        mag = tuple(mag_body[k] + d.hard_iron_gauss[k] + load * d.mag_motor_gauss[k]
+        # (M1) the field of the motors' current, b = k I (ArduPilot's COMPASS_MOT model)
+        amps = self.motor_current_a
+        mag = tuple(mag_body[k] + d.hard_iron_gauss[k] + amps * d.mag_motor_gauss_per_a[k]
                     + imu.mag_noise_gauss * nm[k] for k in range(3))  # fmt: skip
         return accel, gyro, mag
 

@@ -58,8 +58,8 @@ def test_gyro_turn_on_bias_is_several_deg_per_s_and_drawn_per_seed():
         assert np.all(np.abs(d.accel_bias_mps2) <= REAL.accel_bias_max_mps2)
         assert 0.0 <= d.misalignment_deg <= REAL.misalignment_max_deg
         assert np.all(np.abs(d.hard_iron_gauss) <= REAL.hard_iron_max_gauss)
-        size = np.linalg.norm(d.mag_motor_gauss)
-        assert REAL.mag_motor_gauss[0] <= size <= REAL.mag_motor_gauss[1]
+        size = np.linalg.norm(d.mag_motor_gauss_per_a)
+        assert REAL.mag_motor_gauss_per_a[0] <= size <= REAL.mag_motor_gauss_per_a[1]
         # the misalignment is a rotation of that angle
         m = np.array(d.misalignment)
         assert m @ m.T == pytest.approx(np.eye(3), abs=1e-12)
@@ -148,12 +148,20 @@ def test_accelerometer_clips_at_its_range():
 
 def test_compass_sees_the_motors_in_proportion_to_their_power():
     rest = real_vehicle(seed=5, startup_idle=False, initial_altitude_m=0.0)
-    air = real_vehicle(seed=5, initial_altitude_m=50.0)
-    pulse = [air.hover_pulse_ms] * 4
     m_rest = np.array([rest.step(None).mag_gauss for _ in range(1000)]).mean(axis=0)
-    m_air = np.array([air.step(pulse).mag_gauss for _ in range(1000)]).mean(axis=0)
-    # level and facing north in both: the difference is the interference at hover
-    assert m_air - m_rest == pytest.approx(air.draw.mag_motor_gauss, abs=3e-4)
+    k = np.array(rest.draw.mag_motor_gauss_per_a)
+    hover_a = rest.params.hover_current_a
+    for factor in (1.0, 1.06):
+        air = real_vehicle(seed=5, initial_altitude_m=50.0)
+        pulse = [air.hover_pulse_ms * factor] * 4
+        for _ in range(250):
+            air.step(pulse)  # the rotors settle (tau_m = 0.07 s)
+        m_air = np.array([air.step(pulse).mag_gauss for _ in range(1000)]).mean(axis=0)
+        # level and facing north in both: the difference is k I, I ~ w^3 (power)
+        amps = hover_a * factor**3
+        assert air.motor_current_a == pytest.approx(amps, rel=1e-3)
+        assert m_air - m_rest == pytest.approx(k * amps, abs=3e-4)
+    assert REAL.mag_motor_gauss_per_a[0] <= np.linalg.norm(k) <= REAL.mag_motor_gauss_per_a[1]
 
 
 def test_start_up_idles_the_motors_on_the_ground_until_the_first_arming():
