@@ -4,12 +4,13 @@ Reads ``quadrotor_local.ulg`` (pyulog): ``sensor_combined`` (resampled onto a un
 at its median rate, 222.4 Hz), ``actuator_motors``. Finds its rest (motors stopped), idle
 (armed, on the ground) and hover windows, the hover throttle, the rotor lines of the
 accelerometer and gyro spectra (Welch), and flies the simulator in process at the same
-IMU rate: an open-loop hover at the vehicle's hover pulse, a rest with the motors
+IMU rate: a hover at 2 m flown by the companion's pipeline (the rotor speeds the vehicle
+flies, as its controller moves them), an open-loop hover for the GPS, a rest with the motors
 stopped, the start-up idle and a free fall for the GPS delay; the motors' field on the
 log's compasses (``sensor_mag``, ``battery_status``) against the drawn vehicles'. Prints
-a table, writes
-JSON (``--json``) and a figure of both spectra (``--png``). ``--fit`` prints the figures
-of the real profile's vibration model fitted to the log (sim/sensors.py REAL_IMU).
+a table, writes JSON (``--json``) and a figure of both spectra (``--png``). ``--fit``
+prints the figures of the real profile's vibration model fitted to the log
+(sim/sensors.py REAL_IMU).
 
     python bench/sim_realism.py [--log FILE] [--seconds 60] [--seed 0] [--json FILE]
                                 [--png FILE] [--fit] [--compass-seeds 12]
@@ -31,6 +32,7 @@ from scipy import integrate, signal
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from sim.params import VehicleParams  # noqa: E402
 from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import Vehicle, VehicleConfig  # noqa: E402
 
@@ -260,11 +262,36 @@ def sim_compass(fs: float, seeds: range, headings=(0.0, 90.0, 180.0, 270.0)) -> 
 
 
 # -- the simulator ------------------------------------------------------------------------
+def fly_hover(config: VehicleConfig, seconds: float) -> dict:
+    """The companion's pipeline (its default estimator) flies the vehicle: take off to 2 m,
+    as the log's hover, settle 5 s, hover `seconds`; the IMU, the rotor speeds the vehicle
+    flies and the pulses. The compass offsets are the drawn hard iron, as a calibration
+    before flight finds them."""
+    from sitl.closed_loop import PipelineFlight
+
+    flight = PipelineFlight(sim_config=config, profile="modern")
+    p, v = flight.autopilot.p, flight.vehicle
+    p["COMPASS_OFS_X"], p["COMPASS_OFS_Y"], p["COMPASS_OFS_Z"] = v.draw.hard_iron_gauss
+    flight.run(3.0)
+    flight.take_off(2.0)
+    flight.run(5.0)
+    imu, rotors, pulses = [], [], []
+    for _ in range(round(seconds * config.imu_hz)):
+        pulses.append(flight.step())
+        imu.append((*v.last_sample.accel_mps2, *v.last_sample.gyro_rad_s))
+        rotors.append(v.truth.rotor_rad_s)
+    imu = np.array(imu)
+    return {"accel": imu[:, :3], "gyro": imu[:, 3:], "rotor_hz": np.array(rotors) / (2 * math.pi),
+            "pulse_ms": np.array(pulses), "clips": dict(v.clip_counts)}  # fmt: skip
+
+
 def run_sim(fs: float, seconds: float, seed: int) -> dict:
     base = dict(seed=seed, sensor_profile="real", gps_profile="real", imu_hz=fs)
+    flown = fly_hover(VehicleConfig(**base), seconds)
+    # the GPS figures from an open-loop hover at 100 m (truth still: the error is the fix's)
     hover = Vehicle(VehicleConfig(**base, initial_altitude_m=100.0))
     pulse = [hover.hover_pulse_ms] * 4
-    s = [hover.step(pulse) for _ in range(round(seconds * fs))]
+    s = [hover.step(pulse) for _ in range(round(min(seconds, 60.0) * fs))]
     gps_err = np.array([np.subtract(x.gps.vel_ned_mps, hover.truth.vel_ned_mps)
                         for x in s if x.gps is not None])  # fmt: skip
     eph = np.array([x.gps.eph_m for x in s if x.gps is not None])
@@ -273,10 +300,12 @@ def run_sim(fs: float, seconds: float, seed: int) -> dict:
     r = [rest.step(None) for _ in range(round(10 * fs))]
     idle = Vehicle(VehicleConfig(**base))
     i = [idle.step(None) for _ in range(round(10 * fs))]
-    return {"gyro": np.array([x.gyro_rad_s for x in s]),
-            "accel": np.array([x.accel_mps2 for x in s]),
-            "rotor_hz": hover.truth.rotor_rad_s[0] / (2 * math.pi),
-            "throttle": (hover.hover_pulse_ms - 0.9) / 1.1,
+    p = hover.params
+    return {"gyro": flown["gyro"], "accel": flown["accel"],
+            "rotor_hz": float(flown["rotor_hz"].mean()),
+            "rotor_hz_std": flown["rotor_hz"].std(axis=0).tolist(),
+            "throttle": float((flown["pulse_ms"].mean() - p.pulse_min_ms)
+                              / (p.pulse_max_ms - p.pulse_min_ms)),
             "rest_gyro_std": np.array([x.gyro_rad_s for x in r]).std(axis=0),
             "rest_accel_std": np.array([x.accel_mps2 for x in r]).std(axis=0),
             "idle_gyro_std": np.array([x.gyro_rad_s for x in i]).std(axis=0),
@@ -284,7 +313,7 @@ def run_sim(fs: float, seconds: float, seed: int) -> dict:
             "gps_vel_noise_mps": gps_err.std(axis=0), "eph_range_m": (eph.min(), eph.max()),
             "speed_acc_range_mps": (sacc.min(), sacc.max()),
             "gps_delay_s": measure_gps_delay(fs, seed), "gps_delay_drawn_s": hover.gps_delay_s,
-            "clips": dict(hover.clip_counts)}  # fmt: skip
+            "clips": flown["clips"]}  # fmt: skip
 
 
 def measure_gps_delay(fs: float, seed: int) -> float:
@@ -304,15 +333,19 @@ def measure_gps_delay(fs: float, seed: int) -> float:
     return float(lags[int(np.argmin(cost))] / fs)
 
 
-def sim_lines(f, p_sum, fs, rotor_hz) -> list[float]:
-    """Measured centres of the simulator's lines near where its rotor speed puts them."""
-    out = []
-    smooth = np.convolve(p_sum, np.ones(5) / 5, mode="same")
-    for h in (1, 2):
-        c = alias_hz(h * rotor_hz, fs)
-        m = np.abs(f - c) <= 3.0
-        out.append(float(f[m][np.argmax(smooth[m])]))
-    return out
+def line_centre(f, p_sum, centre_hz) -> tuple[float, float]:
+    """A line's power-weighted centre and width (standard deviation) above the band's
+    median, within LINE_HALF_WIDTH_HZ of centre_hz."""
+    m = np.abs(f - centre_hz) <= LINE_HALF_WIDTH_HZ
+    w = np.clip(p_sum[m] - np.median(p_sum[(f >= BAND_HZ[0]) & (f <= BAND_HZ[1])]), 0.0, None)
+    c = float(np.sum(f[m] * w) / np.sum(w))
+    return c, float(math.sqrt(np.sum((f[m] - c) ** 2 * w) / np.sum(w)))
+
+
+def sim_lines(f, p_sum, fs, rotor_hz) -> list[tuple[float, float]]:
+    """Measured centres and widths of the simulator's lines near where the mean rotor
+    speed it flew puts them (folded about fs / 2)."""
+    return [line_centre(f, p_sum, alias_hz(h * rotor_hz, fs)) for h in (1, 2)]
 
 
 def compare(real: dict, sim: dict, fs: float) -> dict:
@@ -334,7 +367,11 @@ def compare(real: dict, sim: dict, fs: float) -> dict:
         res[f"{name}_bins_within_2x"] = ((ratio >= 0.5) & (ratio <= 2.0)).mean(axis=0).tolist()
         res[f"{name}_median_ratio"] = np.median(ratio, axis=0).tolist()
     _, pa = psd(sim["accel"], fs)
-    res["sim_lines_hz"] = sim_lines(f, pa.sum(axis=1), fs, sim["rotor_hz"])
+    res["sim_lines_hz"], res["sim_line_width_hz"] = zip(
+        *sim_lines(f, pa.sum(axis=1), fs, sim["rotor_hz"]), strict=True
+    )
+    res["real_line_width_hz"] = [line_centre(f, real["psd_accel"].sum(axis=1), c)[1]
+                                 for c in real["fundamentals_hz"]]  # fmt: skip
     res["sim_lines_expected_hz"] = [alias_hz(h * sim["rotor_hz"], fs) for h in (1, 2)]
     return res
 
@@ -363,6 +400,9 @@ def table(real: dict, sim: dict, cmp: dict) -> list[dict]:
         abs(sim["rotor_hz"] / fund - 1) <= 0.10,
     )
     row("hover throttle (0..1)", "-", real["hover_throttle"], sim["throttle"], "same", None)
+    row("accel line width at hover, Hz (real: its two lines; sim: h=1)", "-",
+        "{:.1f}, {:.1f}".format(*cmp["real_line_width_hz"]), cmp["sim_line_width_hz"][0],
+        "-", None)  # fmt: skip
     for h, (m, e) in enumerate(
         zip(cmp["sim_lines_hz"], cmp["sim_lines_expected_hz"], strict=True), 1
     ):
@@ -497,7 +537,8 @@ def main(argv: list[str] | None = None) -> int:
           f"(aliased); {real['hz_per_throttle'][0]:.1f} and {real['hz_per_throttle'][1]:.1f} "
           f"Hz per unit throttle", flush=True)  # fmt: skip
     if args.fit:
-        w_hover = 1.7 * 501.5133  # sim/params.py: K_w times the hover pulse (3.1)
+        par = VehicleParams()
+        w_hover = par.hover_pulse_ms * par.motor_gain_rad_s_per_ms  # (3.1) at steady state
         print(json.dumps(fit_profile(real, fs, w_hover), indent=1))
     sim = run_sim(fs, args.seconds, args.seed)
     sim["compass"] = sim_compass(fs, range(args.seed, args.seed + args.compass_seeds))

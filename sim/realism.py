@@ -53,7 +53,8 @@ def _unit(rng: np.random.Generator) -> tuple[float, float, float]:
 
 
 def draw_vehicle(real: RealImu, rng: np.random.Generator) -> VehicleDraw:
-    """(R1) uniform draws within the documented ranges of RealImu."""
+    """(R1) uniform draws within the documented ranges of RealImu (the compass interference
+    per amp log-uniform)."""
     lo, hi = real.gyro_turn_on_bias_deg_s
     mag = rng.uniform(lo, hi, 3) * rng.choice([-1.0, 1.0], 3)
     gyro_bias = tuple(math.radians(float(v)) for v in mag)
@@ -61,7 +62,8 @@ def draw_vehicle(real: RealImu, rng: np.random.Generator) -> VehicleDraw:
     angle_deg = float(rng.uniform(0.0, real.misalignment_max_deg))
     rot = rotation(_unit(rng), math.radians(angle_deg))
     hard_iron = tuple(float(v) for v in rng.uniform(-1, 1, 3) * real.hard_iron_max_gauss)
-    size = float(rng.uniform(*real.mag_motor_gauss_per_a))
+    lo, hi = real.mag_motor_gauss_per_a  # log-uniform: a scale spanning a decade
+    size = float(lo * (hi / lo) ** rng.uniform(0.0, 1.0))
     motor = tuple(size * v for v in _unit(rng))
     return VehicleDraw(gyro_bias, accel_bias, rot, angle_deg, hard_iron, motor)
 

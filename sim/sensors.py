@@ -64,14 +64,16 @@ class RealImu:
     accel_bias_max_mps2: float  # per axis, +-
     misalignment_max_deg: float  # IMU mounting: a rotation about a random axis
     hard_iron_max_gauss: float  # per axis, +-
-    # (M1) |field per amp of the motors' current|, random direction; the current ~ w^3
+    # (M1) |field per amp of the motors' current|, log-uniform, random direction; the
+    # current ~ w^3
     mag_motor_gauss_per_a: tuple[float, float]
     # (C1) range limits: readings saturate here (ICM-42688-P at +-16 g, +-2000 deg/s)
     accel_range_mps2: float
     gyro_range_rad_s: float
-    # (S1) start-up: the motors idle on the ground until the flight stack first arms,
-    # and the airframe rocks on its legs (a damped oscillator driven by white noise)
-    idle_pulse_ms: float
+    # (S1) start-up: the motors idle on the ground until the flight stack first arms, at
+    # this fraction of the hover rotor speed, and the airframe rocks on its legs (a damped
+    # oscillator driven by white noise)
+    idle_rotor_fraction: float
     rock_rate_rad_s: float  # standard deviation of the rocking rate per tilt axis at hover
     rock_hz: float
     rock_damping: float
@@ -191,7 +193,11 @@ REAL_IMU = ImuProfile(
         mag_motor_gauss_per_a=(0.0005, 0.0045),
         accel_range_mps2=16.0 * 9.80665,
         gyro_range_rad_s=math.radians(2000.0),
-        idle_pulse_ms=0.9,
+        # PX4's armed idle, PWM_MAIN_MIN 1100 us on a 1000-2000 us ESC: 10 % throttle,
+        # where its hover is at 55-70 % (the log's 1554-1698 us), and an ESC's speed is
+        # about proportional to its throttle: 0.10 / 0.66 of the hover speed. (Not the
+        # report's w = K_w D at its 0.9 ms minimum: 53 % of hover, 28 % of the weight.)
+        idle_rotor_fraction=0.15,
         rock_rate_rad_s=math.radians(0.2),
         rock_hz=3.0,
         rock_damping=0.2,

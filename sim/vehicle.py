@@ -214,16 +214,18 @@ class Vehicle:
     def step(self, pulse_ms: Sequence[float] | None) -> SensorSample:
         """Hold `pulse_ms` (four widths, ms; None = motors stopped) for one IMU period."""
         p = self.params
-        if pulse_ms is not None:
-            self._armed_once = True
-        elif (
-            self._rocking is not None
+        idling = (
+            pulse_ms is None
+            and self._rocking is not None
             and self.config.startup_idle
             and not self._armed_once
             and self.on_ground
-        ):
-            pulse_ms = (self.imu.real.idle_pulse_ms,) * 4  # (S1) idling before the first arming
-        if pulse_ms is None:
+        )
+        if pulse_ms is not None:
+            self._armed_once = True
+        if idling:  # (S1) the ESCs' idle before the first arming, below the pulse map
+            cmd = (self.imu.real.idle_rotor_fraction * self._w_hover,) * 4
+        elif pulse_ms is None:
             cmd = (0.0, 0.0, 0.0, 0.0)
         else:
             if len(pulse_ms) != 4 or not all(math.isfinite(v) for v in pulse_ms):

@@ -165,19 +165,23 @@ def test_compass_sees_the_motors_in_proportion_to_their_power():
 
 
 def test_start_up_idles_the_motors_on_the_ground_until_the_first_arming():
-    v = real_vehicle(seed=9)
-    still = real_vehicle(seed=9, startup_idle=False)
-    idle = [v.step(None) for _ in range(1500)]
-    rest = [still.step(None) for _ in range(1500)]
-    w_idle = REAL.idle_pulse_ms * v.params.motor_gain_rad_s_per_ms
+    hz = 1000.0
+    v = real_vehicle(seed=9, imu_hz=hz)
+    still = real_vehicle(seed=9, imu_hz=hz, startup_idle=False)
+    idle = [v.step(None) for _ in range(10000)]
+    rest = [still.step(None) for _ in range(10000)]
+    w_idle = REAL.idle_rotor_fraction * v.params.hover_pulse_ms * v.params.motor_gain_rad_s_per_ms
     assert v.truth.rotor_rad_s == pytest.approx((w_idle,) * 4, rel=1e-3)
     assert v.truth.on_ground and v.truth.pos_ned_m[2] == 0.0
-    a_idle = np.array([s.accel_mps2 for s in idle[500:]]).std(axis=0)
-    a_rest = np.array([s.accel_mps2 for s in rest[500:]]).std(axis=0)
-    assert np.all(a_idle > 3 * a_rest)  # no perfect rest for a gyro/level calibration
+    # the idling rotors' line in the accelerometer, where a vehicle at rest has none
+    f, p_idle = signal.welch(np.array([s.accel_mps2[2] for s in idle[1000:]]), fs=hz, nperseg=2000)
+    _, p_rest = signal.welch(np.array([s.accel_mps2[2] for s in rest[1000:]]), fs=hz, nperseg=2000)
+    near = np.abs(f - w_idle / (2 * math.pi)) < 1.0
+    assert p_idle[near].max() > 30 * np.median(p_idle)
+    assert p_rest[near].max() < 5 * np.median(p_rest)
     assert max(abs(x) for x in v.truth.euler_rad[:2]) > 0.0  # rocking on its legs
     v.step([0.9] * 4)  # armed: the flight stack's command from now on
-    for _ in range(250):
+    for _ in range(1000):
         v.step(None)  # disarmed again: the motors stop
     assert max(v.truth.rotor_rad_s) < 0.1 * w_idle
 
