@@ -236,6 +236,19 @@ def log_compass(path: Path, windows: dict) -> list[dict]:
     return out
 
 
+def log_power(path: Path, windows: dict) -> dict:
+    """The log's battery in its hover: cells (BAT1_N_CELLS), volts, amps, watts."""
+    from pyulog import ULog
+
+    ulog = ULog(str(path), message_name_filter_list=["battery_status"])
+    b = ulog.data_list[0].data
+    t = (b["timestamp"] - ulog.start_timestamp) / 1e6
+    m = (t >= windows["hover"][0]) & (t < windows["hover"][1])
+    volts, amps = float(b["voltage_v"][m].mean()), float(b["current_a"][m].mean())
+    return {"cells": int(ulog.initial_parameters.get("BAT1_N_CELLS", 0)), "volts": volts,
+            "amps": amps, "watts": volts * amps}  # fmt: skip
+
+
 def sim_compass(fs: float, seeds: range, headings=(0.0, 90.0, 180.0, 270.0)) -> dict:
     """(M1) per drawn vehicle and heading: the compass heading (level, tilt compensation
     trivial) at hover less the same vehicle's with the motors stopped, as in the log."""
@@ -259,6 +272,28 @@ def sim_compass(fs: float, seeds: range, headings=(0.0, 90.0, 180.0, 270.0)) -> 
     return {"seeds": len(seeds), "abs_heading_shift_deg_p10_p50_p90":
             np.percentile(shifts, [10, 50, 90]).tolist(), "max_deg": max(shifts),
             "mgauss_per_a_range": (min(per_a), max(per_a))}  # fmt: skip
+
+
+def propeller_check(par: VehicleParams, rho_kgpm3: float = 1.225) -> dict:
+    """Is the hover rotor speed right for the mass? The propeller that k_T implies,
+    T = C_T rho n^2 D^4 (n in rev/s), for the usual static thrust coefficients C_T of
+    two-blade propellers, 0.08-0.13; its tip speed, disk loading and ideal (momentum
+    theory) hover power, T^1.5 / sqrt(2 rho A) per rotor."""
+    k_t, w_h = par.thrust_coeff_n_per_rad2s2, par.hover_pulse_ms * par.motor_gain_rad_s_per_ms
+    thrust = par.mass_kg * 9.81 / 4
+    out = {"hover_rotor_hz": w_h / (2 * math.pi), "thrust_per_rotor_n": thrust}
+    for c_t in (0.08, 0.10, 0.13):
+        d_m = (k_t * (2 * math.pi) ** 2 / (c_t * rho_kgpm3)) ** 0.25
+        area = math.pi * d_m**2 / 4
+        power_w = 4 * thrust**1.5 / math.sqrt(2 * rho_kgpm3 * area)
+        out[f"ct_{c_t}"] = {"diameter_in": d_m / 0.0254, "tip_mps": w_h * d_m / 2,
+                            "disk_loading_npm2": thrust / area,
+                            "ideal_power_w": power_w}  # fmt: skip
+    # the propeller that fits the frame: adjacent rotors 2 l sin(45 deg) apart
+    out["max_diameter_in"] = 2 * par.arm_m * math.sin(math.pi / 4) / 0.0254
+    # the report's yaw drag against its thrust: torque / thrust, metres (PX4's CA_ROTOR_KM)
+    out["torque_per_thrust_m"] = par.yaw_drag_nm_per_rad2s2 / k_t
+    return out
 
 
 # -- the simulator ------------------------------------------------------------------------
@@ -527,6 +562,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     real = analyse_real(log)
     real["compass"] = log_compass(args.log, real["windows_s"])
+    real["battery"] = bat = log_power(args.log, real["windows_s"])
     fs = real["fs_hz"]
     win = ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, (a, b) in real["windows_s"].items())
     print(f"log: {args.log.name}, {fs:.1f} Hz, {win}, hover throttle "
@@ -536,6 +572,17 @@ def main(argv: list[str] | None = None) -> int:
           f"{real['harmonics_aliased_hz'][0]:.1f} and {real['harmonics_aliased_hz'][1]:.1f} Hz "
           f"(aliased); {real['hz_per_throttle'][0]:.1f} and {real['hz_per_throttle'][1]:.1f} "
           f"Hz per unit throttle", flush=True)  # fmt: skip
+    print(f"log's vehicle in its hover: {bat['cells']}S battery, {bat['volts']:.1f} V, "
+          f"{bat['amps']:.1f} A, {bat['watts']:.0f} W", flush=True)  # fmt: skip
+    prop = propeller_check(VehicleParams())
+    c = prop["ct_0.1"]
+    print(f"our vehicle: hover rotor {prop['hover_rotor_hz']:.1f} Hz, "
+          f"{prop['thrust_per_rotor_n']:.2f} N per rotor: at C_T 0.08-0.13 a "
+          f"{prop['ct_0.13']['diameter_in']:.1f}-"
+          f"{prop['ct_0.08']['diameter_in']:.1f} inch propeller (frame fits up to "
+          f"{prop['max_diameter_in']:.1f}); at C_T 0.1: tip {c['tip_mps']:.0f} m/s, disk loading "
+          f"{c['disk_loading_npm2']:.0f} N/m^2, ideal hover power {c['ideal_power_w']:.0f} W; "
+          f"yaw torque / thrust {prop['torque_per_thrust_m']:.3f} m", flush=True)  # fmt: skip
     if args.fit:
         par = VehicleParams()
         w_hover = par.hover_pulse_ms * par.motor_gain_rad_s_per_ms  # (3.1) at steady state
@@ -549,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
         figure(args.png, real, cmp)
     if args.json:
         keep = {k: v for k, v in real.items() if k not in ("f", "psd_accel", "psd_gyro")}
-        out = {"rows": rows, "real": keep, "sim": {k: v for k, v in sim.items()
+        out = {"rows": rows, "real": keep, "propeller": prop, "sim": {k: v for k, v in sim.items()
                if k not in ("gyro", "accel")},
                "compare": {k: v for k, v in cmp.items() if not k.startswith("psd_")}}  # fmt: skip
         args.json.write_text(json.dumps(_plain(out), indent=1) + "\n")
