@@ -557,12 +557,12 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         log = load_log(args.log)
-    except (OSError, KeyError, ValueError, ULogException) as exc:
-        print(f"sim_realism: error: {args.log}: cannot read the log ({exc})", file=sys.stderr)
+        real = analyse_real(log)
+        real["compass"] = log_compass(args.log, real["windows_s"])
+        real["battery"] = bat = log_power(args.log, real["windows_s"])
+    except (OSError, KeyError, ValueError, IndexError, StopIteration, ULogException) as exc:
+        print(f"sim_realism: error: {args.log}: cannot read the log ({exc!r})", file=sys.stderr)
         return 2
-    real = analyse_real(log)
-    real["compass"] = log_compass(args.log, real["windows_s"])
-    real["battery"] = bat = log_power(args.log, real["windows_s"])
     fs = real["fs_hz"]
     win = ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, (a, b) in real["windows_s"].items())
     print(f"log: {args.log.name}, {fs:.1f} Hz, {win}, hover throttle "
