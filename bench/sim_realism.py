@@ -4,13 +4,16 @@ Reads ``quadrotor_local.ulg`` (pyulog): ``sensor_combined`` (resampled onto a un
 at its median rate, 222.4 Hz), ``actuator_motors``. Finds its rest (motors stopped), idle
 (armed, on the ground) and hover windows, the hover throttle, the rotor lines of the
 accelerometer and gyro spectra (Welch), and flies the simulator in process at the same
-IMU rate: an open-loop hover at the vehicle's hover pulse, a rest with the motors
-stopped, the start-up idle and a free fall for the GPS delay. Prints a table, writes
-JSON (``--json``) and a figure of both spectra (``--png``). ``--fit`` prints the figures
-of the real profile's vibration model fitted to the log (sim/sensors.py REAL_IMU).
+IMU rate: a hover at 2 m flown by the companion's pipeline (the rotor speeds the vehicle
+flies, as its controller moves them), an open-loop hover for the GPS, a rest with the motors
+stopped, the start-up idle and a free fall for the GPS delay; the motors' field on the
+log's compasses (``sensor_mag``, ``battery_status``) against the drawn vehicles'. Prints
+a table, writes JSON (``--json``) and a figure of both spectra (``--png``). ``--fit``
+prints the figures of the real profile's vibration model fitted to the log
+(sim/sensors.py REAL_IMU).
 
     python bench/sim_realism.py [--log FILE] [--seconds 60] [--seed 0] [--json FILE]
-                                [--png FILE] [--fit]
+                                [--png FILE] [--fit] [--compass-seeds 12]
 
 Exit 0 (targets met or not: the table says), 2 when the log cannot be read.
 """
@@ -24,11 +27,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
+from scipy import integrate, signal
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from sim.params import VehicleParams  # noqa: E402
+from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import Vehicle, VehicleConfig  # noqa: E402
 
 DEFAULT_LOG = REPO.parent / "shared" / "data" / "real" / "px4" / "quadrotor_local.ulg"
@@ -169,12 +174,159 @@ def fit_profile(real: dict, fs: float, w_hover_rad_s: float) -> dict:
     return fit
 
 
+def _mag_calibrated(params: dict, mag) -> tuple[np.ndarray, int]:
+    """sensor_mag (raw, body axes for CAL_MAGn_ROT 0 or -1 as in this log) through the
+    log's own CAL_MAGn offsets, scales and off-diagonals; also its priority (0: unused)."""
+    dev = int(mag["device_id"][0])
+    n = next(i for i in range(4) if params.get(f"CAL_MAG{i}_ID") == dev)
+    off = np.array([params[f"CAL_MAG{n}_{a}OFF"] for a in "XYZ"])
+    s = np.diag([params[f"CAL_MAG{n}_{a}SCALE"] for a in "XYZ"])
+    o = [params[f"CAL_MAG{n}_{a}ODIAG"] for a in "XYZ"]
+    for (i, j), v in zip(((0, 1), (0, 2), (1, 2)), o, strict=True):
+        s[i, j] = s[j, i] = v
+    raw = np.array([mag["x"], mag["y"], mag["z"]]).T
+    return (s @ (raw - off).T).T, int(params.get(f"CAL_MAG{n}_PRIO", 0))
+
+
+def log_compass(path: Path, windows: dict) -> list[dict]:
+    """(M1) the motors' field on each compass of the log: its tilt-compensated reading
+    in the hover minus the idle (0.5 A against 19.6 A), in a frame that turns with the
+    gyro's integrated yaw, so a turn of the vehicle is not taken for interference; the
+    heading shift is the compass heading's change less the gyro's."""
+    from pyulog import ULog
+    from scipy.spatial.transform import Rotation
+
+    names = ["sensor_mag", "battery_status", "vehicle_attitude", "sensor_combined"]
+    ulog = ULog(str(path), message_name_filter_list=names)
+    t0 = ulog.start_timestamp
+    d = {(x.name, x.multi_id): x.data for x in ulog.data_list}
+    bat, att, sc = d[("battery_status", 0)], d[("vehicle_attitude", 0)], d[("sensor_combined", 0)]
+    ta = (att["timestamp"] - t0) / 1e6
+    quat = np.array([att[f"q[{k}]"] for k in (1, 2, 3, 0)]).T  # scipy: x, y, z, w
+    roll, pitch = Rotation.from_quat(quat).as_euler("ZYX")[:, :0:-1].T
+    tg = (sc["timestamp"] - t0) / 1e6
+    p, q, r = (sc[f"gyro_rad[{k}]"] for k in range(3))
+    ph, th = np.interp(tg, ta, roll), np.interp(tg, ta, pitch)
+    yaw_rate = (q * np.sin(ph) + r * np.cos(ph)) / np.cos(th)  # Euler-rate map (3.19)
+    yaw_gyro = integrate.cumulative_trapezoid(yaw_rate, tg, initial=0.0)
+    out = []
+    for (name, inst), mag in sorted(d.items()):
+        if name != "sensor_mag":
+            continue
+        m, prio = _mag_calibrated(ulog.initial_parameters, mag)
+        tm = (mag["timestamp"] - t0) / 1e6
+        f, t = np.interp(tm, ta, roll), np.interp(tm, ta, pitch)
+        mx, my, mz = m.T
+        xh = mx * np.cos(t) + (my * np.sin(f) + mz * np.cos(f)) * np.sin(t)
+        yh = my * np.cos(f) - mz * np.sin(f)
+        down = -mx * np.sin(t) + (my * np.sin(f) + mz * np.cos(f)) * np.cos(t)
+        # horizontal field in a frame fixed to the ground (turned back by the gyro's yaw)
+        level = (xh + 1j * yh) * np.exp(1j * np.interp(tm, tg, yaw_gyro))
+        amps = np.interp(tm, (bat["timestamp"] - t0) / 1e6, bat["current_a"])
+        sel = {k: (tm >= a) & (tm < b) for k, (a, b) in windows.items()}
+        dh = level[sel["hover"]].mean() - level[sel["idle"]].mean()
+        dv = down[sel["hover"]].mean() - down[sel["idle"]].mean()
+        da = amps[sel["hover"]].mean() - amps[sel["idle"]].mean()
+        shift = np.angle(level[sel["hover"]].mean() / level[sel["idle"]].mean(), deg=True)
+        out.append({"instance": inst, "used": prio > 0, "delta_current_a": float(da),
+                    "field_gauss": float(math.hypot(abs(dh), dv)),
+                    "horizontal_gauss": float(abs(dh)),
+                    "mgauss_per_a": float(1000 * math.hypot(abs(dh), dv) / da),
+                    "heading_shift_deg": float(-shift)})  # fmt: skip
+    return out
+
+
+def log_power(path: Path, windows: dict) -> dict:
+    """The log's battery in its hover: cells (BAT1_N_CELLS), volts, amps, watts."""
+    from pyulog import ULog
+
+    ulog = ULog(str(path), message_name_filter_list=["battery_status"])
+    b = ulog.data_list[0].data
+    t = (b["timestamp"] - ulog.start_timestamp) / 1e6
+    m = (t >= windows["hover"][0]) & (t < windows["hover"][1])
+    volts, amps = float(b["voltage_v"][m].mean()), float(b["current_a"][m].mean())
+    return {"cells": int(ulog.initial_parameters.get("BAT1_N_CELLS", 0)), "volts": volts,
+            "amps": amps, "watts": volts * amps}  # fmt: skip
+
+
+def sim_compass(fs: float, seeds: range, headings=(0.0, 90.0, 180.0, 270.0)) -> dict:
+    """(M1) per drawn vehicle and heading: the compass heading (level, tilt compensation
+    trivial) at hover less the same vehicle's with the motors stopped, as in the log."""
+
+    def heading(seed, yaw_deg, air):
+        v = Vehicle(VehicleConfig(seed=seed, sensor_profile="real", gps_profile="real",
+                                  imu_hz=fs, initial_yaw_deg=yaw_deg, startup_idle=False,
+                                  initial_altitude_m=50.0 if air else 0.0))  # fmt: skip
+        pulse = [v.hover_pulse_ms] * 4 if air else None
+        m = np.array([v.step(pulse).mag_gauss for _ in range(round(fs))]).mean(axis=0)
+        m -= v.draw.hard_iron_gauss  # as the compass calibration before flight finds it
+        return math.atan2(-m[1], m[0]), v.draw.mag_motor_gauss_per_a
+
+    shifts, per_a = [], []
+    for seed in seeds:
+        for yaw in headings:
+            h_air, k = heading(seed, yaw, True)
+            h_rest, _ = heading(seed, yaw, False)
+            shifts.append(math.degrees(abs((h_air - h_rest + math.pi) % (2 * math.pi) - math.pi)))
+        per_a.append(1000 * float(np.linalg.norm(k)))
+    return {"seeds": len(seeds), "abs_heading_shift_deg_p10_p50_p90":
+            np.percentile(shifts, [10, 50, 90]).tolist(), "max_deg": max(shifts),
+            "mgauss_per_a_range": (min(per_a), max(per_a))}  # fmt: skip
+
+
+def propeller_check(par: VehicleParams, rho_kgpm3: float = 1.225) -> dict:
+    """Is the hover rotor speed right for the mass? The propeller that k_T implies,
+    T = C_T rho n^2 D^4 (n in rev/s), for the usual static thrust coefficients C_T of
+    two-blade propellers, 0.08-0.13; its tip speed, disk loading and ideal (momentum
+    theory) hover power, T^1.5 / sqrt(2 rho A) per rotor."""
+    k_t, w_h = par.thrust_coeff_n_per_rad2s2, par.hover_pulse_ms * par.motor_gain_rad_s_per_ms
+    thrust = par.mass_kg * 9.81 / 4
+    out = {"hover_rotor_hz": w_h / (2 * math.pi), "thrust_per_rotor_n": thrust}
+    for c_t in (0.08, 0.10, 0.13):
+        d_m = (k_t * (2 * math.pi) ** 2 / (c_t * rho_kgpm3)) ** 0.25
+        area = math.pi * d_m**2 / 4
+        power_w = 4 * thrust**1.5 / math.sqrt(2 * rho_kgpm3 * area)
+        out[f"ct_{c_t}"] = {"diameter_in": d_m / 0.0254, "tip_mps": w_h * d_m / 2,
+                            "disk_loading_npm2": thrust / area,
+                            "ideal_power_w": power_w}  # fmt: skip
+    # the propeller that fits the frame: adjacent rotors 2 l sin(45 deg) apart
+    out["max_diameter_in"] = 2 * par.arm_m * math.sin(math.pi / 4) / 0.0254
+    # the report's yaw drag against its thrust: torque / thrust, metres (PX4's CA_ROTOR_KM)
+    out["torque_per_thrust_m"] = par.yaw_drag_nm_per_rad2s2 / k_t
+    return out
+
+
 # -- the simulator ------------------------------------------------------------------------
+def fly_hover(config: VehicleConfig, seconds: float) -> dict:
+    """The companion's pipeline (its default estimator) flies the vehicle: take off to 2 m,
+    as the log's hover, settle 5 s, hover `seconds`; the IMU, the rotor speeds the vehicle
+    flies and the pulses. The compass offsets are the drawn hard iron, as a calibration
+    before flight finds them."""
+    from sitl.closed_loop import PipelineFlight
+
+    flight = PipelineFlight(sim_config=config, profile="modern")
+    p, v = flight.autopilot.p, flight.vehicle
+    p["COMPASS_OFS_X"], p["COMPASS_OFS_Y"], p["COMPASS_OFS_Z"] = v.draw.hard_iron_gauss
+    flight.run(3.0)
+    flight.take_off(2.0)
+    flight.run(5.0)
+    imu, rotors, pulses = [], [], []
+    for _ in range(round(seconds * config.imu_hz)):
+        pulses.append(flight.step())
+        imu.append((*v.last_sample.accel_mps2, *v.last_sample.gyro_rad_s))
+        rotors.append(v.truth.rotor_rad_s)
+    imu = np.array(imu)
+    return {"accel": imu[:, :3], "gyro": imu[:, 3:], "rotor_hz": np.array(rotors) / (2 * math.pi),
+            "pulse_ms": np.array(pulses), "clips": dict(v.clip_counts)}  # fmt: skip
+
+
 def run_sim(fs: float, seconds: float, seed: int) -> dict:
     base = dict(seed=seed, sensor_profile="real", gps_profile="real", imu_hz=fs)
+    flown = fly_hover(VehicleConfig(**base), seconds)
+    # the GPS figures from an open-loop hover at 100 m (truth still: the error is the fix's)
     hover = Vehicle(VehicleConfig(**base, initial_altitude_m=100.0))
     pulse = [hover.hover_pulse_ms] * 4
-    s = [hover.step(pulse) for _ in range(round(seconds * fs))]
+    s = [hover.step(pulse) for _ in range(round(min(seconds, 60.0) * fs))]
     gps_err = np.array([np.subtract(x.gps.vel_ned_mps, hover.truth.vel_ned_mps)
                         for x in s if x.gps is not None])  # fmt: skip
     eph = np.array([x.gps.eph_m for x in s if x.gps is not None])
@@ -183,10 +335,12 @@ def run_sim(fs: float, seconds: float, seed: int) -> dict:
     r = [rest.step(None) for _ in range(round(10 * fs))]
     idle = Vehicle(VehicleConfig(**base))
     i = [idle.step(None) for _ in range(round(10 * fs))]
-    return {"gyro": np.array([x.gyro_rad_s for x in s]),
-            "accel": np.array([x.accel_mps2 for x in s]),
-            "rotor_hz": hover.truth.rotor_rad_s[0] / (2 * math.pi),
-            "throttle": (hover.hover_pulse_ms - 0.9) / 1.1,
+    p = hover.params
+    return {"gyro": flown["gyro"], "accel": flown["accel"],
+            "rotor_hz": float(flown["rotor_hz"].mean()),
+            "rotor_hz_std": flown["rotor_hz"].std(axis=0).tolist(),
+            "throttle": float((flown["pulse_ms"].mean() - p.pulse_min_ms)
+                              / (p.pulse_max_ms - p.pulse_min_ms)),
             "rest_gyro_std": np.array([x.gyro_rad_s for x in r]).std(axis=0),
             "rest_accel_std": np.array([x.accel_mps2 for x in r]).std(axis=0),
             "idle_gyro_std": np.array([x.gyro_rad_s for x in i]).std(axis=0),
@@ -194,7 +348,7 @@ def run_sim(fs: float, seconds: float, seed: int) -> dict:
             "gps_vel_noise_mps": gps_err.std(axis=0), "eph_range_m": (eph.min(), eph.max()),
             "speed_acc_range_mps": (sacc.min(), sacc.max()),
             "gps_delay_s": measure_gps_delay(fs, seed), "gps_delay_drawn_s": hover.gps_delay_s,
-            "clips": dict(hover.clip_counts)}  # fmt: skip
+            "clips": flown["clips"]}  # fmt: skip
 
 
 def measure_gps_delay(fs: float, seed: int) -> float:
@@ -214,15 +368,19 @@ def measure_gps_delay(fs: float, seed: int) -> float:
     return float(lags[int(np.argmin(cost))] / fs)
 
 
-def sim_lines(f, p_sum, fs, rotor_hz) -> list[float]:
-    """Measured centres of the simulator's lines near where its rotor speed puts them."""
-    out = []
-    smooth = np.convolve(p_sum, np.ones(5) / 5, mode="same")
-    for h in (1, 2):
-        c = alias_hz(h * rotor_hz, fs)
-        m = np.abs(f - c) <= 3.0
-        out.append(float(f[m][np.argmax(smooth[m])]))
-    return out
+def line_centre(f, p_sum, centre_hz) -> tuple[float, float]:
+    """A line's power-weighted centre and width (standard deviation) above the band's
+    median, within LINE_HALF_WIDTH_HZ of centre_hz."""
+    m = np.abs(f - centre_hz) <= LINE_HALF_WIDTH_HZ
+    w = np.clip(p_sum[m] - np.median(p_sum[(f >= BAND_HZ[0]) & (f <= BAND_HZ[1])]), 0.0, None)
+    c = float(np.sum(f[m] * w) / np.sum(w))
+    return c, float(math.sqrt(np.sum((f[m] - c) ** 2 * w) / np.sum(w)))
+
+
+def sim_lines(f, p_sum, fs, rotor_hz) -> list[tuple[float, float]]:
+    """Measured centres and widths of the simulator's lines near where the mean rotor
+    speed it flew puts them (folded about fs / 2)."""
+    return [line_centre(f, p_sum, alias_hz(h * rotor_hz, fs)) for h in (1, 2)]
 
 
 def compare(real: dict, sim: dict, fs: float) -> dict:
@@ -244,7 +402,11 @@ def compare(real: dict, sim: dict, fs: float) -> dict:
         res[f"{name}_bins_within_2x"] = ((ratio >= 0.5) & (ratio <= 2.0)).mean(axis=0).tolist()
         res[f"{name}_median_ratio"] = np.median(ratio, axis=0).tolist()
     _, pa = psd(sim["accel"], fs)
-    res["sim_lines_hz"] = sim_lines(f, pa.sum(axis=1), fs, sim["rotor_hz"])
+    res["sim_lines_hz"], res["sim_line_width_hz"] = zip(
+        *sim_lines(f, pa.sum(axis=1), fs, sim["rotor_hz"]), strict=True
+    )
+    res["real_line_width_hz"] = [line_centre(f, real["psd_accel"].sum(axis=1), c)[1]
+                                 for c in real["fundamentals_hz"]]  # fmt: skip
     res["sim_lines_expected_hz"] = [alias_hz(h * sim["rotor_hz"], fs) for h in (1, 2)]
     return res
 
@@ -273,6 +435,9 @@ def table(real: dict, sim: dict, cmp: dict) -> list[dict]:
         abs(sim["rotor_hz"] / fund - 1) <= 0.10,
     )
     row("hover throttle (0..1)", "-", real["hover_throttle"], sim["throttle"], "same", None)
+    row("accel line width at hover, Hz (real: its two lines; sim: h=1)", "-",
+        "{:.1f}, {:.1f}".format(*cmp["real_line_width_hz"]), cmp["sim_line_width_hz"][0],
+        "-", None)  # fmt: skip
     for h, (m, e) in enumerate(
         zip(cmp["sim_lines_hz"], cmp["sim_lines_expected_hz"], strict=True), 1
     ):
@@ -310,6 +475,15 @@ def table(real: dict, sim: dict, cmp: dict) -> list[dict]:
         "changes",
         sim["eph_range_m"][1] > 1.2 * sim["eph_range_m"][0],
     )
+    used = next(c for c in real["compass"] if c["used"])
+    mc = sim["compass"]
+    lo, hi = (1000 * x for x in IMU_PROFILES["real"].real.mag_motor_gauss_per_a)
+    row("compass field per amp, mG/A (log: the compass PX4 used; sim: drawn)", "-",
+        used["mgauss_per_a"], f"{lo:.1f}..{hi:.1f}", "-", None)  # fmt: skip
+    p10, p50, p90 = mc["abs_heading_shift_deg_p10_p50_p90"]
+    shift = abs(used["heading_shift_deg"])
+    row(f"compass heading shift at hover, deg (sim: p10..p90, median {p50:.1f})", "-", shift,
+        f"{p10:.1f}..{p90:.1f}", "log inside", p10 <= shift <= p90)  # fmt: skip
     return rows
 
 
@@ -376,15 +550,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the figures here")
     ap.add_argument("--png", type=Path, help="write the figure of both spectra here")
     ap.add_argument("--fit", action="store_true", help="print the fitted vibration figures")
+    ap.add_argument("--compass-seeds", type=int, default=12,
+                    help="vehicles drawn for the compass interference rows")  # fmt: skip
     args = ap.parse_args(argv)
     from pyulog.exceptions import ULogException
 
     try:
         log = load_log(args.log)
-    except (OSError, KeyError, ValueError, ULogException) as exc:
-        print(f"sim_realism: error: {args.log}: cannot read the log ({exc})", file=sys.stderr)
+        real = analyse_real(log)
+        real["compass"] = log_compass(args.log, real["windows_s"])
+        real["battery"] = bat = log_power(args.log, real["windows_s"])
+    except (OSError, KeyError, ValueError, IndexError, StopIteration, ULogException) as exc:
+        print(f"sim_realism: error: {args.log}: cannot read the log ({exc!r})", file=sys.stderr)
         return 2
-    real = analyse_real(log)
     fs = real["fs_hz"]
     win = ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, (a, b) in real["windows_s"].items())
     print(f"log: {args.log.name}, {fs:.1f} Hz, {win}, hover throttle "
@@ -394,10 +572,23 @@ def main(argv: list[str] | None = None) -> int:
           f"{real['harmonics_aliased_hz'][0]:.1f} and {real['harmonics_aliased_hz'][1]:.1f} Hz "
           f"(aliased); {real['hz_per_throttle'][0]:.1f} and {real['hz_per_throttle'][1]:.1f} "
           f"Hz per unit throttle", flush=True)  # fmt: skip
+    print(f"log's vehicle in its hover: {bat['cells']}S battery, {bat['volts']:.1f} V, "
+          f"{bat['amps']:.1f} A, {bat['watts']:.0f} W", flush=True)  # fmt: skip
+    prop = propeller_check(VehicleParams())
+    c = prop["ct_0.1"]
+    print(f"our vehicle: hover rotor {prop['hover_rotor_hz']:.1f} Hz, "
+          f"{prop['thrust_per_rotor_n']:.2f} N per rotor: at C_T 0.08-0.13 a "
+          f"{prop['ct_0.13']['diameter_in']:.1f}-"
+          f"{prop['ct_0.08']['diameter_in']:.1f} inch propeller (frame fits up to "
+          f"{prop['max_diameter_in']:.1f}); at C_T 0.1: tip {c['tip_mps']:.0f} m/s, disk loading "
+          f"{c['disk_loading_npm2']:.0f} N/m^2, ideal hover power {c['ideal_power_w']:.0f} W; "
+          f"yaw torque / thrust {prop['torque_per_thrust_m']:.3f} m", flush=True)  # fmt: skip
     if args.fit:
-        w_hover = 1.7 * 501.5133  # sim/params.py: K_w times the hover pulse (3.1)
+        par = VehicleParams()
+        w_hover = par.hover_pulse_ms * par.motor_gain_rad_s_per_ms  # (3.1) at steady state
         print(json.dumps(fit_profile(real, fs, w_hover), indent=1))
     sim = run_sim(fs, args.seconds, args.seed)
+    sim["compass"] = sim_compass(fs, range(args.seed, args.seed + args.compass_seeds))
     cmp = compare(real, sim, fs)
     rows = table(real, sim, cmp)
     print_table(rows)
@@ -405,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
         figure(args.png, real, cmp)
     if args.json:
         keep = {k: v for k, v in real.items() if k not in ("f", "psd_accel", "psd_gyro")}
-        out = {"rows": rows, "real": keep, "sim": {k: v for k, v in sim.items()
+        out = {"rows": rows, "real": keep, "propeller": prop, "sim": {k: v for k, v in sim.items()
                if k not in ("gyro", "accel")},
                "compare": {k: v for k, v in cmp.items() if not k.startswith("psd_")}}  # fmt: skip
         args.json.write_text(json.dumps(_plain(out), indent=1) + "\n")

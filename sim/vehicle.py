@@ -203,19 +203,29 @@ class Vehicle:
     def hover_pulse_ms(self) -> float:
         return self.params.hover_pulse_ms
 
+    @property
+    def motor_current_a(self) -> float:
+        """(M1) The motors' battery current: I_hover mean_i (w_i / w_hover)^3, the shaft
+        power ~ w^3 drawn at a constant battery voltage."""
+        rotors = self.state[I_ROTOR : I_ROTOR + 4]
+        load = sum((w / self._w_hover) ** 3 for w in rotors) / 4.0
+        return self.params.hover_current_a * load
+
     def step(self, pulse_ms: Sequence[float] | None) -> SensorSample:
         """Hold `pulse_ms` (four widths, ms; None = motors stopped) for one IMU period."""
         p = self.params
-        if pulse_ms is not None:
-            self._armed_once = True
-        elif (
-            self._rocking is not None
+        idling = (
+            pulse_ms is None
+            and self._rocking is not None
             and self.config.startup_idle
             and not self._armed_once
             and self.on_ground
-        ):
-            pulse_ms = (self.imu.real.idle_pulse_ms,) * 4  # (S1) idling before the first arming
-        if pulse_ms is None:
+        )
+        if pulse_ms is not None:
+            self._armed_once = True
+        if idling:  # (S1) the ESCs' idle before the first arming, below the pulse map
+            cmd = (self.imu.real.idle_rotor_fraction * self._w_hover,) * 4
+        elif pulse_ms is None:
             cmd = (0.0, 0.0, 0.0, 0.0)
         else:
             if len(pulse_ms) != 4 or not all(math.isfinite(v) for v in pulse_ms):
@@ -439,9 +449,9 @@ class Vehicle:
         gyro, clipped_g = clip(gyro, real.gyro_range_rad_s)
         self.clip_counts["accel"] += clipped_a
         self.clip_counts["gyro"] += clipped_g
-        # (M1) the motors' current, ~ w^3 (power at a constant battery voltage)
-        load = sum((w / self._w_hover) ** 3 for w in rotors) / 4.0
-        mag = tuple(mag_body[k] + d.hard_iron_gauss[k] + load * d.mag_motor_gauss[k]
+        # (M1) the field of the motors' current, b = k I (ArduPilot's COMPASS_MOT model)
+        amps = self.motor_current_a
+        mag = tuple(mag_body[k] + d.hard_iron_gauss[k] + amps * d.mag_motor_gauss_per_a[k]
                     + imu.mag_noise_gauss * nm[k] for k in range(3))  # fmt: skip
         return accel, gyro, mag
 

@@ -58,8 +58,8 @@ def test_gyro_turn_on_bias_is_several_deg_per_s_and_drawn_per_seed():
         assert np.all(np.abs(d.accel_bias_mps2) <= REAL.accel_bias_max_mps2)
         assert 0.0 <= d.misalignment_deg <= REAL.misalignment_max_deg
         assert np.all(np.abs(d.hard_iron_gauss) <= REAL.hard_iron_max_gauss)
-        size = np.linalg.norm(d.mag_motor_gauss)
-        assert REAL.mag_motor_gauss[0] <= size <= REAL.mag_motor_gauss[1]
+        size = np.linalg.norm(d.mag_motor_gauss_per_a)
+        assert REAL.mag_motor_gauss_per_a[0] <= size <= REAL.mag_motor_gauss_per_a[1]
         # the misalignment is a rotation of that angle
         m = np.array(d.misalignment)
         assert m @ m.T == pytest.approx(np.eye(3), abs=1e-12)
@@ -148,28 +148,40 @@ def test_accelerometer_clips_at_its_range():
 
 def test_compass_sees_the_motors_in_proportion_to_their_power():
     rest = real_vehicle(seed=5, startup_idle=False, initial_altitude_m=0.0)
-    air = real_vehicle(seed=5, initial_altitude_m=50.0)
-    pulse = [air.hover_pulse_ms] * 4
     m_rest = np.array([rest.step(None).mag_gauss for _ in range(1000)]).mean(axis=0)
-    m_air = np.array([air.step(pulse).mag_gauss for _ in range(1000)]).mean(axis=0)
-    # level and facing north in both: the difference is the interference at hover
-    assert m_air - m_rest == pytest.approx(air.draw.mag_motor_gauss, abs=3e-4)
+    k = np.array(rest.draw.mag_motor_gauss_per_a)
+    hover_a = rest.params.hover_current_a
+    for factor in (1.0, 1.06):
+        air = real_vehicle(seed=5, initial_altitude_m=50.0)
+        pulse = [air.hover_pulse_ms * factor] * 4
+        for _ in range(250):
+            air.step(pulse)  # the rotors settle (tau_m = 0.07 s)
+        m_air = np.array([air.step(pulse).mag_gauss for _ in range(1000)]).mean(axis=0)
+        # level and facing north in both: the difference is k I, I ~ w^3 (power)
+        amps = hover_a * factor**3
+        assert air.motor_current_a == pytest.approx(amps, rel=1e-3)
+        assert m_air - m_rest == pytest.approx(k * amps, abs=3e-4)
+    assert REAL.mag_motor_gauss_per_a[0] <= np.linalg.norm(k) <= REAL.mag_motor_gauss_per_a[1]
 
 
 def test_start_up_idles_the_motors_on_the_ground_until_the_first_arming():
-    v = real_vehicle(seed=9)
-    still = real_vehicle(seed=9, startup_idle=False)
-    idle = [v.step(None) for _ in range(1500)]
-    rest = [still.step(None) for _ in range(1500)]
-    w_idle = REAL.idle_pulse_ms * v.params.motor_gain_rad_s_per_ms
+    hz = 1000.0
+    v = real_vehicle(seed=9, imu_hz=hz)
+    still = real_vehicle(seed=9, imu_hz=hz, startup_idle=False)
+    idle = [v.step(None) for _ in range(10000)]
+    rest = [still.step(None) for _ in range(10000)]
+    w_idle = REAL.idle_rotor_fraction * v.params.hover_pulse_ms * v.params.motor_gain_rad_s_per_ms
     assert v.truth.rotor_rad_s == pytest.approx((w_idle,) * 4, rel=1e-3)
     assert v.truth.on_ground and v.truth.pos_ned_m[2] == 0.0
-    a_idle = np.array([s.accel_mps2 for s in idle[500:]]).std(axis=0)
-    a_rest = np.array([s.accel_mps2 for s in rest[500:]]).std(axis=0)
-    assert np.all(a_idle > 3 * a_rest)  # no perfect rest for a gyro/level calibration
+    # the idling rotors' line in the accelerometer, where a vehicle at rest has none
+    f, p_idle = signal.welch(np.array([s.accel_mps2[2] for s in idle[1000:]]), fs=hz, nperseg=2000)
+    _, p_rest = signal.welch(np.array([s.accel_mps2[2] for s in rest[1000:]]), fs=hz, nperseg=2000)
+    near = np.abs(f - w_idle / (2 * math.pi)) < 1.0
+    assert p_idle[near].max() > 30 * np.median(p_idle)
+    assert p_rest[near].max() < 5 * np.median(p_rest)
     assert max(abs(x) for x in v.truth.euler_rad[:2]) > 0.0  # rocking on its legs
     v.step([0.9] * 4)  # armed: the flight stack's command from now on
-    for _ in range(250):
+    for _ in range(1000):
         v.step(None)  # disarmed again: the motors stop
     assert max(v.truth.rotor_rad_s) < 0.1 * w_idle
 
