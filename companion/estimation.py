@@ -137,6 +137,7 @@ class Estimation:
         self.gps_delay_s = gps_delay_s
         self._gsf_delay_us = round(gps_delay_s * 1e6)
         self._gsf_acc = [0.0, 0.0, 0.0]  # level-frame dv (2) and heading change, this period
+        self._gsf_next_us = 0
         self._gsf_queue: deque = deque()  # (time_us, dvx, dvy, dyaw, dt_s) not yet predicted
 
     def _params(self, **startup: object):
@@ -173,8 +174,17 @@ class Estimation:
         )
         startup["initial_quat_wxyz"] = quat_from_euler(roll, pitch, yaw)
         self.estimator = ESTIMATORS[self.estimator_name](params=self._params(**startup))
-        self._window = []
+        window, self._window = self._window, []
         self.calibrated = True
+        if not self.rest_at_start:
+            # a start in motion: the window's samples through the estimator (and its
+            # GPS fixes through the heading filter and the INS), so that it is under
+            # way now rather than starting at a mean attitude of the past seconds
+            for gyro_raw, accel_s, mag_s, dt_s, time_us, fix in window[1:]:
+                if self._attitude(time_us, gyro_raw, accel_s, mag_s, dt_s) is not None:
+                    if fix is not None:
+                        self._attitude_gps(fix)
+            self.say(f"{len(window) - 1} start-up samples replayed through {self.estimator_name}")
 
     def _check_converged(self, att, accel) -> bool:
         """Once true, stays true (see the module docstring)."""
@@ -257,29 +267,18 @@ class Estimation:
             else:
                 self._last_mag_raw = imu.mag_gauss
         # -- calibration (19.2): the gyro bias from the first seconds, if they are rest
+        if mag is not None:
+            self.mag_seen = True
         if not self.calibrated:
-            self._window.append((imu.gyro_rad_s, imu.accel_mps2, mag))
+            fix = gps if gps is not None and gps.fix_type >= 3 else None
+            self._window.append((imu.gyro_rad_s, imu.accel_mps2, mag, dt_s, imu.time_us, fix))
             if self.time_s >= GYRO_CAL_S:
                 self._finish_calibration()
             return False
-        gyro = tuple(g - b for g, b in zip(imu.gyro_rad_s, self.gyro_bias, strict=True))
-        if mag is not None:
-            self.mag_seen = True
-        # -- attitude, its gravity reference corrected by the GPS/INS filter's acceleration
-        # (turned by the heading: only once the heading is known)
-        kin = None
-        if self.gps_aided_attitude and (self.mag_seen or self.heading_from_gps):
-            kin = self.kf.kinematic_accel_ned()
-        try:
-            self.att = self.estimator.update(gyro, imu.accel_mps2, mag, dt_s=dt_s,
-                                             motor_input=motor_input,
-                                             accel_ned_mps2=kin)  # fmt: skip
-        except ValueError:
-            self._reject("estimator input")
+        att = self._attitude(imu.time_us, imu.gyro_rad_s, imu.accel_mps2, mag, dt_s,
+                             motor_input)  # fmt: skip
+        if att is None:
             return False
-        att = self.att
-        if not self.mag_seen:
-            self._gsf_step(att, gyro, imu.accel_mps2, dt_s)
         lp = self._accel_lp
         if lp is None:
             lp = self._accel_lp = list(imu.accel_mps2)
@@ -303,11 +302,7 @@ class Estimation:
             self.last_gps = gps
             if gps.fix_type >= 3:
                 self.last_gps_us = gps.time_us
-                if not self.mag_seen:
-                    self._gsf_gps(gps)
-                fuse = getattr(self.estimator, "update_gps_velocity", None)
-                if fuse is not None and (self.mag_seen or self.heading_from_gps):
-                    fuse(gps.vel_ned_mps, math.nan, self.gps_delay_s)  # the INS (ins.py)
+                self._attitude_gps(gps)
             self._pending_gps = gps
         if sonar is not None:
             self.last_sonar = sonar
@@ -325,7 +320,35 @@ class Estimation:
             )  # fmt: skip
         return due
 
-    def _gsf_step(self, att, gyro, accel, dt_s: float) -> None:
+    def _attitude(self, time_us: int, gyro_raw, accel, mag, dt_s: float, motor_input=None):
+        """The attitude estimator's step, its gravity reference corrected by the GPS/INS
+        filter's acceleration (turned by the heading: only once the heading is known);
+        None if the estimator refused the sample."""
+        gyro = tuple(g - b for g, b in zip(gyro_raw, self.gyro_bias, strict=True))
+        kin = None
+        if self.gps_aided_attitude and (self.mag_seen or self.heading_from_gps):
+            kin = self.kf.kinematic_accel_ned()
+        try:
+            self.att = self.estimator.update(gyro, accel, mag, dt_s=dt_s,
+                                             motor_input=motor_input,
+                                             accel_ned_mps2=kin)  # fmt: skip
+        except ValueError:
+            self._reject("estimator input")
+            return None
+        if not self.mag_seen:
+            self._gsf_step(self.att, gyro, accel, dt_s, time_us)
+        return self.att
+
+    def _attitude_gps(self, gps: GpsReading) -> None:
+        """A GPS fix for the attitude: the GPS heading filter (no magnetometer) and the
+        INS's velocity (ins.py), once the heading is known."""
+        if not self.mag_seen:
+            self._gsf_gps(gps)
+        fuse = getattr(self.estimator, "update_gps_velocity", None)
+        if fuse is not None and (self.mag_seen or self.heading_from_gps):
+            fuse(gps.vel_ned_mps, math.nan, self.gps_delay_s)
+
+    def _gsf_step(self, att, gyro, accel, dt_s: float, time_us: int) -> None:
         """Accumulate the level-frame velocity increment and heading change; at each
         control period queue them, and predict the GPS heading filter up to the time
         the GPS fixes now arriving were measured (GPS delay ago)."""
@@ -336,12 +359,13 @@ class Estimation:
         acc[0] += (c * f_n[0] + s * f_n[1]) * dt_s  # Rz(-yaw) f_n: the level frame
         acc[1] += (-s * f_n[0] + c * f_n[1]) * dt_s
         acc[2] += float(r[2] @ np.asarray(gyro, float)) * dt_s  # turn about the vertical
-        if self.time_us < self._next_control_us:
+        if time_us < self._gsf_next_us:
             return
         period_s = self.control_period_s
-        self._gsf_queue.append((self.time_us, acc[0], acc[1], acc[2], period_s))
+        self._gsf_next_us = time_us + round(period_s * 1e6)
+        self._gsf_queue.append((time_us, acc[0], acc[1], acc[2], period_s))
         self._gsf_acc = [0.0, 0.0, 0.0]
-        self._gsf_catch_up(self.time_us - self._gsf_delay_us)
+        self._gsf_catch_up(time_us - self._gsf_delay_us)
 
     def _gsf_catch_up(self, until_us: int) -> None:
         queue = self._gsf_queue
