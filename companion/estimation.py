@@ -40,7 +40,7 @@ from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS, SETTINGS
 from companion.attitude.calibration import gyro_bias_from_rest
 from companion.attitude.rotations import initial_euler, quat_from_euler, quat_to_rotmat
 from companion.attitude.settings import CALIBRATED_BIAS_VAR
-from companion.attitude.yaw_gsf import YawGsf
+from companion.attitude.yaw_gsf import TiltAhrs, YawGsf
 from companion.gps_kf import GpsKalmanFilter, hardware_params
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
 
@@ -62,7 +62,8 @@ BARO_EVERY = 2  # control periods per barometer correction (25 Hz)
 MAX_TILT_RAD = math.radians(60.0)
 HEADING_KNOWN_RAD = math.radians(10.0)  # the GPS heading's sigma for it to be used
 HEADING_REALIGN_RAD = math.radians(15.0)
-GSF_MIN_UPDATES = 10  # GPS velocities before the GPS heading may be trusted
+GSF_MIN_UPDATES = 15  # GPS velocities (3 s at 5 Hz) before the GPS heading may be used
+HEADING_SET_MIN_RAD = math.radians(15.0)  # the least heading sigma it is given with
 
 
 # The settings, one set: companion.attitude.settings.SETTINGS. This view of what differs
@@ -132,6 +133,7 @@ class Estimation:
         self.rejected: dict[str, int] = {}
         self.mag_seen = False
         self.yaw_gsf = YawGsf()
+        self._gsf_ahrs = TiltAhrs()
         self.heading_from_gps = False  # the estimator's heading was set from yaw_gsf
         self._resets_at_heading: int | None = None  # the INS's velocity resets then
         self.gps_delay_s = gps_delay_s
@@ -336,7 +338,7 @@ class Estimation:
             self._reject("estimator input")
             return None
         if not self.mag_seen:
-            self._gsf_step(self.att, gyro, accel, dt_s, time_us)
+            self._gsf_step(gyro, accel, dt_s, time_us)
         return self.att
 
     def _attitude_gps(self, gps: GpsReading) -> None:
@@ -348,17 +350,20 @@ class Estimation:
         if fuse is not None and (self.mag_seen or self.heading_from_gps):
             fuse(gps.vel_ned_mps, math.nan, self.gps_delay_s)
 
-    def _gsf_step(self, att, gyro, accel, dt_s: float, time_us: int) -> None:
-        """Accumulate the level-frame velocity increment and heading change; at each
-        control period queue them, and predict the GPS heading filter up to the time
-        the GPS fixes now arriving were measured (GPS delay ago)."""
-        r = quat_to_rotmat(att.quat_wxyz)  # body -> NED
-        f_n = r @ np.asarray(accel, float)
-        c, s = math.cos(att.yaw_rad), math.sin(att.yaw_rad)
+    def _gsf_step(self, gyro, accel, dt_s: float, time_us: int) -> None:
+        """Accumulate the level-frame velocity increment and heading change (from the
+        heading filter's own tilt, yaw_gsf.TiltAhrs); at each control period queue them,
+        and predict the GPS heading filter up to the time the GPS fixes now arriving
+        were measured (GPS delay ago)."""
+        self._gsf_ahrs.update(gyro, accel, dt_s)
+        level = self._gsf_ahrs.level(accel, gyro)
+        if level is None:
+            return
+        (fx, fy), rate = level
         acc = self._gsf_acc
-        acc[0] += (c * f_n[0] + s * f_n[1]) * dt_s  # Rz(-yaw) f_n: the level frame
-        acc[1] += (-s * f_n[0] + c * f_n[1]) * dt_s
-        acc[2] += float(r[2] @ np.asarray(gyro, float)) * dt_s  # turn about the vertical
+        acc[0] += fx * dt_s
+        acc[1] += fy * dt_s
+        acc[2] += rate * dt_s
         if time_us < self._gsf_next_us:
             return
         period_s = self.control_period_s
@@ -396,7 +401,7 @@ class Estimation:
         set_heading = getattr(self.estimator, "set_heading", None)
         if set_heading is None:
             return
-        set_heading(yaw_now, gsf.yaw_var_rad2)
+        set_heading(yaw_now, max(gsf.yaw_var_rad2, HEADING_SET_MIN_RAD**2))
         self.say(f"heading from GPS velocity: {math.degrees(yaw_now) % 360.0:.1f} deg "
                  f"(+-{math.degrees(math.sqrt(gsf.yaw_var_rad2)):.1f}), turned by "
                  f"{math.degrees(diff):+.1f} deg")  # fmt: skip

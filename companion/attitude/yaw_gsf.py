@@ -21,9 +21,17 @@ and corrected by each GPS velocity (north, east). Each filter's weight is multip
 the likelihood of its innovation, N(y; 0, S); the composite heading is the weighted
 circular mean and its variance the weighted spread plus the filters' own variances.
 Weights are kept above WEIGHT_FLOOR so that a hypothesis dropped during a hover (when
-nothing is observable) can come back. Gravity drops out in the level frame; the tilt
-error of the attitude estimate (1 deg is 0.17 m/s^2 of false acceleration) is covered by
-the accelerations' noise, ACCEL_NOISE_MPS2.
+nothing is observable) can come back. Gravity drops out in the level frame; a tilt error
+(1 deg is 0.17 m/s^2 of false acceleration) is covered by the accelerations' noise,
+ACCEL_NOISE_MPS2.
+
+The level frame comes from a tilt filter of its own (TiltAhrs), not from the attitude
+estimator it is to align: before its heading is known, that estimator has only the
+accelerometer, and on a lively start its tilt can be tens of degrees off (the qdr
+paths), which would feed the wrong acceleration to every hypothesis. TiltAhrs is a
+complementary filter with a slow gain (AHRS_TILT_GAIN_PER_S, a 5 s time constant, and
+an integral for the gyro bias, AHRS_BIAS_GAIN_PER_S2), as PX4's EKF-GSF gives each of its
+models: slow enough to average the vehicle's own accelerations out.
 
 The filter is cheap (vectorised over the N models) and runs at the control rate.
 """
@@ -33,6 +41,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 N_MODELS = 8
 ACCEL_NOISE_MPS2 = 2.0  # white acceleration noise of the level-frame specific force
@@ -40,6 +49,55 @@ YAW_RATE_NOISE_RAD_S = 0.05
 INITIAL_VEL_VAR_M2_S2 = 0.5**2
 WEIGHT_FLOOR = 1e-3
 MIN_VEL_NOISE_MPS = 0.3  # a receiver's velocity, at least this noisy (1 sigma)
+AHRS_TILT_GAIN_PER_S = 0.2  # tilt correction (1/s): a 5 s time constant, after 1/t
+AHRS_BIAS_GAIN_PER_S2 = 0.04  # integral of the correction: the gyro's bias
+AHRS_BIAS_LIMIT_RAD_S = math.radians(10.0)
+
+
+class TiltAhrs:
+    """A slow complementary tilt filter (module docstring): ``update`` per IMU sample;
+    ``rot`` is R body -> NED (its heading is the gyro's integral, not a heading)."""
+
+    def __init__(self) -> None:
+        self.rot: np.ndarray | None = None
+        self.bias = np.zeros(3)
+        self.elapsed_s = 0.0
+
+    def update(self, gyro_rad_s, accel_mps2, dt_s: float) -> None:
+        a = np.asarray(accel_mps2, float)
+        n = float(np.linalg.norm(a))
+        if self.rot is None:
+            if n < 1e-3:
+                return
+            down = -a / n  # the measured down in the body
+            rot, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [down])
+            self.rot = rot.as_matrix()
+            return
+        w = np.asarray(gyro_rad_s, float) - self.bias
+        self.elapsed_s += dt_s
+        if n > 1e-3:
+            d_meas = -a / n
+            d_est = self.rot[2]  # NED down in the body: the third row of R body -> NED
+            err = np.cross(d_meas, d_est)  # turns d_est toward d_meas
+            # at first the running mean of all the samples so far (gain 1/t: the first
+            # sample is no better than the others), then the slow gain
+            gain = max(AHRS_TILT_GAIN_PER_S, 1.0 / max(self.elapsed_s, dt_s))
+            w = w + min(gain, 0.5 / dt_s) * err
+            self.bias = np.clip(self.bias - AHRS_BIAS_GAIN_PER_S2 * err * dt_s,
+                                -AHRS_BIAS_LIMIT_RAD_S, AHRS_BIAS_LIMIT_RAD_S)  # fmt: skip
+        self.rot = self.rot @ Rotation.from_rotvec(w * dt_s).as_matrix()
+
+    def level(self, accel_mps2, gyro_rad_s):
+        """The specific force in the heading frame (x forward-level, y right-level) and
+        the rate of turn about the vertical (rad/s), or None before the first sample."""
+        if self.rot is None:
+            return None
+        r = self.rot
+        f_n = r @ np.asarray(accel_mps2, float)
+        heading = math.atan2(r[1, 0], r[0, 0])
+        c, s = math.cos(heading), math.sin(heading)
+        rate = float(r[2] @ (np.asarray(gyro_rad_s, float) - self.bias))
+        return (c * f_n[0] + s * f_n[1], -s * f_n[0] + c * f_n[1]), rate
 
 
 class YawGsf:
