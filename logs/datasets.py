@@ -14,6 +14,11 @@ CC BY 4.0), one path folder:
   shows over each 0.1 s to the gyro's over the same interval (the magnitude, which the
   mounting does not change), on a 5 ms grid over [-1, 1.5] s; GT times are moved by it,
   and the output states it.
+  The RTK position has a latency of its own: its horizontal acceleration (second
+  difference) is matched to the accelerometer's, turned into NED by the DJI attitude
+  and averaged over 0.1 s (correlation over a 5 ms grid of [-0.3, 0.3] s); measured
+  0.04-0.075 s on the 13 Horizontal paths (correlation 0.89-0.96). The positions are
+  moved by it as well, and the output states it.
 - ``sensors/gps``: the files hold no GPS, so the RTK track is degraded to one, as
   issue 21 asks and the output says: 5 Hz (every second GT row); position plus a
   first-order Gauss-Markov error per horizontal axis (QDR_GPS_ERROR_M 1-sigma, time
@@ -45,6 +50,7 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.errors import LogFileError
@@ -122,6 +128,29 @@ def estimate_lag_s(imu_t_s, gyro_rad_s, ref_t_s, ref_rot: Rotation) -> float:
     return best
 
 
+POSITION_LAG_GRID_S = np.arange(-0.3, 0.3 + 1e-9, 0.005)
+
+
+def estimate_position_lag_s(imu_t_s, accel_body, ref_t_s, ref_rot: Rotation, ned) -> float:
+    """The lag (s) with the position at reference time t matching the IMU at t + lag
+    (see the module docstring); ``ref_t_s`` already on the IMU's clock."""
+    track_accel = np.gradient(np.gradient(ned[:, :2], ref_t_s, axis=0), ref_t_s, axis=0)
+    smooth = uniform_filter1d(accel_body, size=max(1, round(0.1 / np.median(np.diff(imu_t_s)))),
+                              axis=0)  # fmt: skip
+    at_ref = np.column_stack([np.interp(ref_t_s, imu_t_s, smooth[:, k]) for k in range(3)])
+    imu_accel = ref_rot.apply(at_ref)[:, :2]
+    best, best_corr = 0.0, -math.inf
+    for lag in POSITION_LAG_GRID_S:
+        moved = np.column_stack([np.interp(ref_t_s, ref_t_s + lag, track_accel[:, k])
+                                 for k in range(2)])  # fmt: skip
+        ok = (ref_t_s > ref_t_s[0] + 0.5 + abs(lag)) & (ref_t_s < ref_t_s[-1] - 0.5 - abs(lag))
+        denom = math.sqrt(float(np.sum(moved[ok] ** 2) * np.sum(imu_accel[ok] ** 2)))
+        corr = float(np.sum(moved[ok] * imu_accel[ok])) / denom if denom > 0 else -math.inf
+        if corr > best_corr:
+            best, best_corr = float(lag), corr
+    return best
+
+
 def _write_imu(writer, t_us, gyro, accel) -> int:
     last = -1
     n = 0
@@ -167,20 +196,28 @@ def import_qdr(folder: Path, writer, *, partial: bool, imu_rotation_deg=None) ->
     lag_s = estimate_lag_s(t_s, gyro, gt["time"], ref_rot)
     notes.append(f"GT clock lag {lag_s:+.3f} s estimated (GT time t = IMU time t + lag)")
     writer.file.add_metadata("qdr", {"gt_lag_s": lag_s, "imu_rotation_deg": list(rotation_deg)})
+    # (the position lag is added below, in the notes: the metadata record is written once)
     q_xyzw = ref_rot.as_quat()
     ned = np.column_stack([gt["North"], gt["East"], gt["Down"]])
     lla = np.column_stack(ned2geodetic(ned[:, 0], ned[:, 1], ned[:, 2], *QDR_ORIGIN))
     ref_t_us = np.round((gt["time"] + lag_s) * 1e6).astype(np.int64)
+    pos_lag_s = estimate_position_lag_s(t_s, accel, gt["time"] + lag_s, ref_rot, ned)
+    notes.append(f"RTK position lag {pos_lag_s:+.3f} s estimated against the accelerometer "
+                 "(positions moved by it too)")  # fmt: skip
+    pos_t_us = ref_t_us + round(pos_lag_s * 1e6)
     for k, t in enumerate(ref_t_us):
         if t < 0:
             continue
         q = (q_xyzw[k, 3], *q_xyzw[k, :3])
         writer.write("reference/attitude", t, attitude_reference(
             GROUND_TRUTH, "DJI flight controller attitude (qdr GT.csv)", q))  # fmt: skip
+    for k, t in enumerate(pos_t_us):
+        if t < 0:
+            continue
         writer.write("reference/position", t, position_reference(
             GROUND_TRUTH, "RTK N/E, height above take-off (qdr GT.csv)", ned[k],
             lla=tuple(lla[k])))  # fmt: skip
-    n_gps = _write_degraded_gps(writer, folder.name, ref_t_us, ned)
+    n_gps = _write_degraded_gps(writer, folder.name, pos_t_us, ned)
     notes.append(
         f"{n_gps} GPS fixes degraded from the RTK track: 5 Hz, {QDR_GPS_ERROR_M} m "
         f"correlated error (tau {QDR_GPS_ERROR_TAU_S} s), {QDR_GPS_DELAY_S} s late"

@@ -7,9 +7,10 @@ The samples are fed as the companion gets them: one step per ``sensors/imu`` sam
 carrying the latest ``sensors/baro`` pressure altitude (NaN before the first); each GPS
 fix and range reading goes with the first IMU sample at or after its time.
 
-Metrics, at the reference's times after GYRO_CAL_S + CONVERGE_S of IMU and inside the
-airborne window (where the log's ``mode`` topic says ``landed`` false, i.e. PX4's land
-detector or MAVLink's EXTENDED_SYS_STATE; a log without one is compared throughout):
+Metrics, at the reference's times after GYRO_CAL_S + CONVERGE_S of IMU, up to the last
+IMU sample, and inside the airborne window (where the log's ``mode`` topic says
+``landed`` false, i.e. PX4's land detector or MAVLink's EXTENDED_SYS_STATE; a log
+without one is compared throughout):
 - ``tilt_rmse_deg``: the angle between our body z axis and the reference's, in NED
   (independent of heading); ``tilt_rmse_aligned_deg`` the same after one constant
   rotation of our body frame (the mean of ours^-1 * reference over the compared times:
@@ -219,6 +220,9 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     t0 = int(log.topic("sensors/imu").time_us[0])
     keep = ref.time_us >= t0 + round((GYRO_CAL_S + CONVERGE_S) * 1e6)
     keep &= ref.time_us >= (trace.t_us[0] if len(trace.t_us) else np.iinfo(np.int64).max)
+    # and not after the last IMU sample: our estimate would stand still there while the
+    # reference moves on (a reference clock moved by a lag runs past the IMU's end)
+    keep &= ref.time_us <= (trace.t_us[-1] if len(trace.t_us) else np.iinfo(np.int64).min)
     inside, window = airborne(log, ref.time_us, window_us)
     keep &= inside & np.isfinite(np.asarray(ref["quat_wxyz"], float)).all(axis=1)
     ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
@@ -277,7 +281,9 @@ def _positions(log: FlightLog, trace: Trace, window_us=None):
     ref = log.topic("reference/position")
     ok = np.isfinite(ref["lat_deg"]) & np.isfinite(ref["lon_deg"])
     inside, _ = airborne(log, ref.time_us, window_us)
-    ok &= inside & (ref.time_us >= trace.pos_t_us[0] if len(trace.pos_t_us) else False)
+    if not len(trace.pos_t_us):
+        return None, None, None
+    ok &= inside & (ref.time_us >= trace.pos_t_us[0]) & (ref.time_us <= trace.pos_t_us[-1])
     if not ok.any():
         return None, None, None
     n, e, _ = geodetic2ned(ref["lat_deg"][ok], ref["lon_deg"][ok], ref["alt_msl_m"][ok],
