@@ -35,6 +35,7 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS, SETTINGS
 from companion.attitude.calibration import gyro_bias_from_rest
@@ -63,7 +64,8 @@ MAX_TILT_RAD = math.radians(60.0)
 HEADING_KNOWN_RAD = math.radians(10.0)  # the GPS heading's sigma for it to be used
 HEADING_REALIGN_RAD = math.radians(15.0)
 GSF_MIN_UPDATES = 15  # GPS velocities (3 s at 5 Hz) before the GPS heading may be used
-HEADING_SET_MIN_RAD = math.radians(15.0)  # the least heading sigma it is given with
+HEADING_SET_MIN_RAD = math.radians(30.0)  # the least heading sigma it is given with
+GSF_TILT_VAR_RAD2 = math.radians(5.0) ** 2  # the heading filter's slow tilt, its variance
 
 
 # The settings, one set: companion.attitude.settings.SETTINGS. This view of what differs
@@ -401,7 +403,16 @@ class Estimation:
         set_heading = getattr(self.estimator, "set_heading", None)
         if set_heading is None:
             return
-        set_heading(yaw_now, max(gsf.yaw_var_rad2, HEADING_SET_MIN_RAD**2))
+        yaw_var = max(gsf.yaw_var_rad2, HEADING_SET_MIN_RAD**2)
+        if not self.heading_from_gps and not self.rest_at_start:
+            # a start in motion: the estimator's tilt came from the accelerometer alone
+            # and the heading filter's own slow tilt is the better one (yaw_gsf)
+            r = self._gsf_ahrs.rot
+            tilt = Rotation.from_matrix(r).as_euler("ZYX")
+            q = quat_from_euler(float(tilt[2]), float(tilt[1]), yaw_now)
+            self.estimator.set_attitude(q, GSF_TILT_VAR_RAD2, yaw_var)
+        else:
+            set_heading(yaw_now, yaw_var)
         self.say(f"heading from GPS velocity: {math.degrees(yaw_now) % 360.0:.1f} deg "
                  f"(+-{math.degrees(math.sqrt(gsf.yaw_var_rad2)):.1f}), turned by "
                  f"{math.degrees(diff):+.1f} deg")  # fmt: skip

@@ -617,6 +617,21 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             self._qd_dt = dt
         return self._qd
 
+    def set_attitude(self, quat_wxyz, tilt_var_rad2: float, yaw_var_rad2: float) -> None:
+        """Start the attitude afresh at ``quat_wxyz`` (from elsewhere: the GPS heading
+        and its tilt filter, companion.attitude.yaw_gsf), with these variances about
+        the horizontal axes and the vertical; the bias and its variance are kept."""
+        if self._q is None:
+            return
+        self._q = quat_normalize(tuple(float(v) for v in quat_wxyz))
+        d = np.array(down_in_body(self._q))
+        vertical = np.outer(d, d)
+        cov = self._p
+        cov[:3, :] = 0.0
+        cov[:, :3] = 0.0
+        cov[:3, :3] = tilt_var_rad2 * (np.eye(3) - vertical) + yaw_var_rad2 * vertical
+        self._lp_state = None
+
     def set_heading(self, yaw_rad: float, yaw_var_rad2: float) -> None:
         """Turn the estimate about the NED vertical to heading ``yaw_rad`` (a heading
         from elsewhere: companion.attitude.yaw_gsf), its variance about the vertical
