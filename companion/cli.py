@@ -11,6 +11,7 @@ from pathlib import Path
 from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS
 from companion.gps_kf import RECEIVERS
 from core.bus import add_zenoh_arguments
+from core.version import add_version_option
 
 
 class _Parser(argparse.ArgumentParser):
@@ -26,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         "ArduCopter-style identity and mode numbers) for ground stations such as quad-gcs, "
         "MAVProxy and MAVSDK. Its clock is the simulator's sensor time stamps.",
     )
+    add_version_option(p)
     p.add_argument(
         "--sim",
         default="udpout:127.0.0.1:4560",

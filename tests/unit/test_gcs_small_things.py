@@ -18,7 +18,7 @@ from gcs.progress import Progress
 @pytest.mark.parametrize(
     ("module", "prog"),
     [("gcs.cli", "quad-gcs"), ("sim.cli", "quad-sim"), ("logs.cli", "quad-logs"),
-     ("sitl.cli", "quad-sitl")],
+     ("sitl.cli", "quad-sitl"), ("companion.cli", "quad-companion")],
 )  # fmt: skip
 def test_version_comes_from_the_package_metadata(module, prog, capsys):
     with pytest.raises(SystemExit) as done:
