@@ -51,8 +51,8 @@ def remove(flight: Flight, variant: str) -> None:
 def one(variant: str, *, estimator: str, seed: int, seconds: float) -> dict:
     config = VehicleConfig(seed=seed, sensor_profile="real", gps_profile="real")
     flight = Flight(sim_config=config, profile="modern", estimator=estimator)
-    p = flight.autopilot.p
-    p["COMPASS_OFS_X"], p["COMPASS_OFS_Y"], p["COMPASS_OFS_Z"] = flight.vehicle.draw.hard_iron_gauss
+    for axis, gauss in zip("XYZ", flight.vehicle.draw.hard_iron_gauss, strict=True):
+        flight.autopilot.set_param(f"COMPASS_OFS_{axis}", gauss * 1000.0)  # mGauss
     remove(flight, variant)
     flight.run(3.0)
     flight.take_off(10.0)

@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CSV",
         help="fit the compass hard-iron offset to readings taken while the vehicle was turned "
         "through many attitudes (quad-sim --mag-calibration writes them), store it in "
-        "--params FILE as COMPASS_OFS_X/Y/Z, and exit",
+        "--params FILE as COMPASS_OFS_X/Y/Z (mGauss, as ArduCopter's), and exit",
     )
     p.add_argument(
         "--duration",
@@ -236,9 +236,10 @@ def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
           f"{fit.field_strength:.4f} gauss, fit residual {fit.rms_residual:.4f} gauss")  # fmt: skip
     if params_path is not None:
         store = ParamStore(path=params_path)
-        for name, value in (("COMPASS_OFS_X", x), ("COMPASS_OFS_Y", y), ("COMPASS_OFS_Z", z)):
+        for axis, gauss in zip("XYZ", fit.offset, strict=True):
+            name = f"COMPASS_OFS_{axis}"  # ArduCopter's, in mGauss
             store.add(PARAMS[name])
-            store.set(name, value)
+            store.set(name, gauss * 1000.0)
         print(f"quad-companion: saved to {params_path}")
     return 0
 

@@ -43,7 +43,7 @@ def sensor_health(
     elif not autopilot.ready_to_fly():
         health |= GPS | PREARM
     present = PRESENT
-    if autopilot.p["GF_ENABLE"] >= 0.5:  # MAVProxy reports a breach when the fence bits are off
+    if autopilot.p["FENCE_ENABLE"] >= 0.5:  # MAVProxy reports a breach when the fence bits are off
         present |= GEOFENCE
         if "geofence" not in autopilot.failsafes:
             health |= GEOFENCE

@@ -84,7 +84,10 @@ class ParamSpec:
         if not math.isfinite(value):
             raise ParamError(f"{self.name}: value must be finite, got {value!r}")
         if not float32(self.min) <= float32(value) <= float32(self.max):
-            raise ParamError(f"{self.name}: {value:g} is outside [{self.min:g}, {self.max:g}]")
+            unit = f" {self.units}" if self.units else ""
+            raise ParamError(
+                f"{self.name}: {value:g}{unit} is outside [{self.min:g}, {self.max:g}]{unit}"
+            )
         value = min(max(float(value), self.min), self.max)
         if self.integer:
             if value != round(value):

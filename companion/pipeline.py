@@ -121,13 +121,12 @@ class Pipeline:
         wall_time_s: float,
     ) -> tuple[float, ...] | None:
         """Run one IMU sample; returns the pulse widths to send (None: motors stopped)."""
-        p = self.autopilot.p
         torque = self.controller.status.torque_cmd_nm if self.controller.status else None
         due = self.estimation.step(
             imu,
             gps,
             sonar,
-            mag_offset_gauss=(p["COMPASS_OFS_X"], p["COMPASS_OFS_Y"], p["COMPASS_OFS_Z"]),
+            mag_offset_gauss=self.autopilot.si.mag_offset_gauss,
             motor_input=torque,
         )
         # -- control, at the control rate

@@ -86,7 +86,7 @@ class CompanionService:
             list(config.gcs_urls),
             params=self.params,
             system_id=config.system_id,
-            max_mission_items=lambda: int(self.autopilot.p["MIS_MAX_ITEMS"]),
+            max_mission_items=lambda: int(self.autopilot.p["Q_MIS_MAX_ITEMS"]),
             signing=self.signing,
             param_encoding=config.param_encoding,
         )
@@ -105,7 +105,7 @@ class CompanionService:
             self._load_mission(config.mission_file)
 
     def _param_changed(self, name: str, value: float) -> None:
-        self.autopilot.p[name] = value
+        self.autopilot.set_param(name, value)
 
     def _load_mission(self, path: Path) -> None:
         from core.mission.files import read_mission

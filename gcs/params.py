@@ -11,16 +11,16 @@ float of the integer, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST) or PX4's byte
 integer's bytes, ..._PARAM_ENCODE_BYTEWISE); a vehicle that declares neither, or does not
 answer, is taken to cast (ArduPilot's rule, and this companion's default).
 
-Files: one `NAME VALUE` a line (MAVProxy's format; `NAME,VALUE` as Mission Planner
-writes is read too), `#` comments.
+Files (QGC `.params`, MAVProxy's `NAME VALUE`): `gcs/param_files.py`. Metadata (range,
+units, meaning) of the companion's parameters: `core/param_meta.py`, added to refusals.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import struct
 from dataclasses import dataclass
-from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -33,6 +33,7 @@ from core.mavlink import (
     param_to_wire,
 )
 from core.mission.formats.numbers import format_number
+from core.param_meta import lookup, metadata
 from gcs.link import Link
 
 _INTEGER_TYPES = PARAM_INTEGER_TYPES
@@ -130,9 +131,20 @@ def param_get(link: Link, name: str) -> ParamValue:
     raise link.unanswered(
         VehicleRefused(
             f"no parameter {name!r}: no PARAM_VALUE after {timing.param_tries} requests of "
-            f"{timing.param_timeout_s:g} s"
+            f"{timing.param_timeout_s:g} s{_did_you_mean(name)}"
         )
     )
+
+
+def _did_you_mean(name: str) -> str:
+    close = difflib.get_close_matches(name.upper(), list(metadata()), n=3, cutoff=0.7)
+    return f" (did you mean {' or '.join(close)}?)" if close else ""
+
+
+def range_hint(name: str) -> str:
+    """' (range 50 .. 1500 cm/s)' for a parameter with metadata, else ''."""
+    meta = lookup(name)
+    return f" (range {meta.range_text()})" if meta is not None else ""
 
 
 def param_set(
@@ -144,7 +156,9 @@ def param_set(
         raise ValueError(f"parameter value must be finite, got {value!r}")
     current = current if current is not None else param_get(link, name)
     if current.param_type in _INTEGER_TYPES and not float(value).is_integer():
-        raise ValueError(f"{name} is an integer parameter; {value!r} is not an integer")
+        raise ValueError(
+            f"{name} is an integer parameter; {value!r} is not an integer{range_hint(name)}"
+        )
     encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
@@ -159,42 +173,13 @@ def param_set(
         if _as_float32(confirmed.value) != wanted:
             raise VehicleRefused(
                 f"{name}: asked for {format_number(value)}, the vehicle kept {confirmed.text}"
+                + range_hint(name)
             )
         return confirmed
     raise LinkTimeout(
         f"{name}: no PARAM_VALUE confirming the new value after {timing.param_tries} tries of "
         f"{timing.param_timeout_s:g} s"
     )
-
-
-def format_param_file(params: dict[str, ParamValue]) -> str:
-    return "".join(f"{p.name} {p.text}\n" for p in sorted(params.values(), key=lambda p: p.name))
-
-
-def read_param_file(path: str | Path) -> dict[str, float]:
-    """NAME VALUE (or NAME,VALUE) lines; ValueError naming the file and line."""
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(f"{path}: cannot read the parameter file: {error}") from None
-    values: dict[str, float] = {}
-    for line_number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        cells = line.replace(",", " ").split()
-        if len(cells) != 2:
-            raise ValueError(f"{path}:{line_number}: expected NAME VALUE, got {raw!r}")
-        name, value_text = cells
-        try:
-            check_name(name)
-            value = float(value_text)
-        except ValueError as error:
-            raise ValueError(f"{path}:{line_number}: {error}") from None
-        if not math.isfinite(value):
-            raise ValueError(f"{path}:{line_number}: value {value_text!r} is not finite")
-        values[name] = value
-    return values
 
 
 def load_params(link: Link, values: dict[str, float], *, progress=None) -> int:

@@ -108,7 +108,10 @@ class VehicleFlight:
             seed=procs.seed,
         )
         if compass := stack.compass_params.get(procs.vehicle_id):
-            self.outcome.compass_offset_gauss = tuple(compass[f"COMPASS_OFS_{a}"] for a in "XYZ")
+            self.outcome.compass_offset_gauss = tuple(
+                compass[f"COMPASS_OFS_{a}"] / 1000.0
+                for a in "XYZ"  # mGauss (ArduCopter's)
+            )
         self.done = False
         self._sim_lines_seen = 0
         self.tries = 0

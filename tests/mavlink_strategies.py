@@ -48,7 +48,7 @@ ALL = sorted(M.mavlink_map.values(), key=lambda cls: cls.id)
 # Commands the autopilot and the server know, drawn more often than random numbers.
 COMMANDS = [16, 20, 21, 22, 176, 178, 192, 300, 400, 410, 510, 511, 512, 520, 246, 179]
 FRAMES = [0, 1, 3, 5, 6, 10, 11]  # MAV_FRAME values a mission item may carry
-PARAM_NAMES = [b"WPNAV_SPEED", b"DISARM_DELAY", b"GF_RADIUS_M", b"MIS_MAX_ITEMS", b"RTL_ALT_M"]
+PARAM_NAMES = [b"WPNAV_SPEED", b"DISARM_DELAY", b"FENCE_RADIUS", b"Q_MIS_MAX_ITEMS", b"RTL_ALT"]
 
 floats32 = st.floats(width=32)  # NaN, infinities, subnormals and all
 

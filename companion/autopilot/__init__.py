@@ -18,12 +18,16 @@ rate on the companion's clock (sensor time stamps); only the ground-station
 heartbeat-loss failsafe counts wall time, because the ground station lives in wall time.
 
 Failsafes (parameters, see `PARAMS`): ground-station heartbeat lost for FS_GCS_TIMEOUT s
--> FS_GCS_ACTION (1 return, 2 hold, 3 land, 0 continue), it stays in that mode when the
-link comes back; GPS lost -> hold on dead reckoning, resuming the mission when the fix
-returns, land when the position is no longer valid; estimator diverged -> land; geofence
-(GF_RADIUS_M about home, GF_ALT_MAX_M above home, the uploaded polygons and circles, as
-FENCE_TYPE says) -> FENCE_ACTION (`fence.py`); battery below BATT_LOW_PCT -> return, below
-BATT_CRIT_PCT -> land. A return goes to the nearest of home and the rally points.
+-> FS_GCS_ENABLE (ArduCopter's values: 0 none, 1 RTL, 5 land, 7 brake = hold, ...), it
+stays in that mode when the link comes back; GPS lost -> hold on dead reckoning, resuming
+the mission when the fix returns, land when the position is no longer valid; estimator
+diverged -> land; geofence (FENCE_RADIUS about home, FENCE_ALT_MAX above home, the
+uploaded polygons and circles, as FENCE_TYPE says) -> FENCE_ACTION (`fence.py`); battery
+below Q_BATT_LOW_PCT -> return, below Q_BATT_CRIT_PCT -> land. A return goes to the
+nearest of home and the rally points.
+
+`self.p` holds the parameters as the wire has them (ArduCopter's units); `self.si` is the
+same in SI units (`settings.py`), refreshed by `set_param`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from companion.autopilot.failsafes import Failsafes
 from companion.autopilot.fence import Geofence
 from companion.autopilot.mission_exec import MissionExecution
 from companion.autopilot.modes import Modes
+from companion.autopilot.settings import Settings
 from companion.autopilot.state import (
     ACCEPTED,
     CRITICAL,
@@ -85,6 +90,7 @@ class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes, Geofence):
     def __init__(self, *, params: dict[str, float] | None = None) -> None:
         self.p = {name: spec.default for name, spec in PARAMS.items()}
         self.p.update(params or {})
+        self.si = Settings.of(self.p)
         self.s = _State()
         self.items: list[MissionItem] = []
         self.fence_items: list[GeoItem] = []  # as uploaded (mission type FENCE)
@@ -99,7 +105,14 @@ class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes, Geofence):
         self.mission_seq = 0
         self.last_gcs_heartbeat_wall_s: float | None = None
         self.status_fn = None  # set by the service: builds VehicleStatus from the pipeline
-        self.s.speed_mps = self.p["WPNAV_SPEED"]
+        self.s.speed_mps = self.si.speed_mps
+
+    def set_param(self, name: str, value: float) -> None:
+        """A parameter changed (by the ground station): the new value, in both views."""
+        self.p[name] = value
+        self.si = Settings.of(self.p)
+        if name == "WPNAV_SPEED":
+            self.s.speed_mps = self.si.speed_mps  # from the next leg on, as ArduCopter does
 
     # -- what the rest of the companion reads and sets ----------------------------------
     @property

@@ -100,7 +100,7 @@ class Commands:
             return "home not set"
         if not n.position_valid:
             return "position estimate not valid"
-        if self.battery.remaining_pct <= self.p["BATT_CRIT_PCT"]:
+        if self.battery.remaining_pct <= self.p["Q_BATT_CRIT_PCT"]:
             return "battery critical"
         breach = self.fence_breach(n.pos_ned_m)  # ArduCopter's fence pre-arm check
         if breach:
@@ -138,11 +138,11 @@ class Commands:
             return CommandResult(DENIED, "take-off refused: not armed")
         if self.s.landed_state != LANDED_ON_GROUND:
             return CommandResult(DENIED, "take-off refused: already flying")
-        floor_m = PARAMS["TKOFF_ALT_M"].min
+        floor_m = PARAMS["Q_TKOFF_ALT"].min
         if alt_m != 0 and alt_m < floor_m:
             return CommandResult(DENIED, f"take-off altitude {alt_m:g} m is below {floor_m:g} m")
-        alt = alt_m if alt_m > 0 else self.p["TKOFF_ALT_M"]  # 0: the default altitude
-        if alt > self.p["GF_ALT_MAX_M"]:
+        alt = alt_m if alt_m > 0 else self.p["Q_TKOFF_ALT"]  # 0: the default altitude
+        if alt > self.p["FENCE_ALT_MAX"]:
             return CommandResult(DENIED, f"take-off altitude {alt} m above the ceiling")
         self.s.takeoff_alt_m = alt
         self._set_mode("takeoff", f"to {alt:.1f} m")
@@ -160,7 +160,7 @@ class Commands:
         relative = frame in (3, 6)
         alt_msl = alt + self.home[2] if relative else alt
         n, e, d = (float(v) for v in geodetic2ned(lat, lon, alt_msl, *self.home))
-        if math.hypot(n, e) > self.p["GF_RADIUS_M"] or -d > self.p["GF_ALT_MAX_M"]:
+        if math.hypot(n, e) > self.p["FENCE_RADIUS"] or -d > self.p["FENCE_ALT_MAX"]:
             return CommandResult(DENIED, "go-to refused: outside the geofence")
         breach = self.fence_breach((n, e, d))  # the uploaded zones (fence.py), as ArduCopter
         if breach:

@@ -33,11 +33,11 @@ class Failsafes:
         if s.landed_state == LANDED_ON_GROUND:
             return
         flying = s.mode not in ("land",)
-        if p["FS_EST_ENABLE"] >= 0.5 and not nav.estimator_ok and flying:
+        if p["Q_FS_EST_ENABLE"] >= 0.5 and not nav.estimator_ok and flying:
             if self._failsafe("estimator", "attitude estimate diverged: landing"):
                 self._set_mode("land", "estimator failsafe")
                 s.hold_point = nav.pos_ned_m
-        if p["FS_GPS_ENABLE"] >= 0.5:
+        if p["Q_FS_GPS_ENABLE"] >= 0.5:
             if not nav.position_valid and s.mode != "land":
                 if self._failsafe("position", "position no longer valid: landing"):
                     self._set_mode("land", "position failsafe")
@@ -59,27 +59,29 @@ class Failsafes:
                     self._start_return("GPS regained")
                 else:
                     self._set_mode(resume, "GPS regained")
-        if p["FS_GCS_ACTION"] >= 0.5 and self.last_gcs_heartbeat_wall_s is not None:
+        if p["FS_GCS_ENABLE"] >= 0.5 and self.last_gcs_heartbeat_wall_s is not None:
             silent = wall_time_s - self.last_gcs_heartbeat_wall_s
             if silent > p["FS_GCS_TIMEOUT"] and self._failsafe(
                 "gcs", f"no ground-station heartbeat for {silent:.1f} s"
             ):
-                self._act(int(p["FS_GCS_ACTION"]), "GCS failsafe", nav)
+                self._act(int(p["FS_GCS_ENABLE"]), "GCS failsafe", nav)
         self._geofence(nav)  # companion/autopilot/fence.py: FENCE_TYPE, FENCE_ACTION
         pct = self.battery.remaining_pct
-        if pct <= p["BATT_CRIT_PCT"] and s.mode != "land":
+        if pct <= p["Q_BATT_CRIT_PCT"] and s.mode != "land":
             if self._failsafe("battery-critical", f"battery {pct} %: landing"):
                 self._set_mode("land", "battery critical")
                 s.hold_point = nav.pos_ned_m
-        elif pct <= p["BATT_LOW_PCT"] and s.mode not in ("return", "land"):
+        elif pct <= p["Q_BATT_LOW_PCT"] and s.mode not in ("return", "land"):
             if self._failsafe("battery-low", f"battery {pct} %: returning"):
                 self._start_return("battery low")
 
     def _act(self, action: int, why: str, nav: NavState) -> None:
-        if action == 1:
+        """FS_GCS_ENABLE's ArduCopter values; without SmartRTL or DO_LAND_START, 3 and 6
+        are RTL and 4 is land, as ArduCopter falls back; 7 (brake) holds."""
+        if action in (1, 2, 3, 6):
             self._start_return(why)
-        elif action == 2:
+        elif action == 7:
             self._set_mode("hold", why)
-        elif action == 3:
+        elif action in (4, 5):
             self._set_mode("land", why)
             self.s.hold_point = nav.pos_ned_m

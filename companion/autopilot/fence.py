@@ -1,8 +1,8 @@
 """The geofence and the rally points: stored as uploaded, enforced in flight.
 
-Fence (ArduCopter's AC_Fence): FENCE_TYPE bit 1 the ceiling (GF_ALT_MAX_M above home),
-bit 2 the circle about home (GF_RADIUS_M), bit 4 the uploaded zones (polygons and
-circles, inclusion and exclusion, `core.mission.fence`), all switched by GF_ENABLE. A
+Fence (ArduCopter's AC_Fence): FENCE_TYPE bit 1 the ceiling (FENCE_ALT_MAX above home),
+bit 2 the circle about home (FENCE_RADIUS), bit 4 the uploaded zones (polygons and
+circles, inclusion and exclusion, `core.mission.fence`), all switched by FENCE_ENABLE. A
 breach does what FENCE_ACTION says, with ArduCopter's numbers: 0 report only, 1 RTL (or
 land when the position is not valid), 2 land, 4 brake (our hold) or land; 3 and 5
 (SmartRTL) are refused when set, this vehicle has no SmartRTL. A breach while returning
@@ -12,7 +12,7 @@ the fence (ArduCopter's fence pre-arm check, `Commands.ready_to_fly`), and so is
 to a point outside it.
 
 Rally points: the return (RTL, a failsafe's or a mission's) goes to the nearest of home
-and the rally points, like ArduCopter with RALLY_INCL_HOME 1, climbs to RTL_ALT_M or
+and the rally points, like ArduCopter with RALLY_INCL_HOME 1, climbs to RTL_ALT or
 the rally point's altitude if that is higher, and lands there.
 """
 
@@ -67,14 +67,14 @@ class Geofence:
     def fence_breach(self, pos_ned_m: tuple[float, float, float]) -> str:
         """Why `pos_ned_m` is outside the fence ("" when inside or the fence is off)."""
         p = self.p
-        if p["GF_ENABLE"] < 0.5:
+        if p["FENCE_ENABLE"] < 0.5:
             return ""
         kinds = int(p["FENCE_TYPE"])
         north_m, east_m, down_m = pos_ned_m
-        if kinds & TYPE_ALT_MAX and -down_m > p["GF_ALT_MAX_M"]:
-            return f"above the {p['GF_ALT_MAX_M']:g} m ceiling"
-        if kinds & TYPE_CIRCLE and math.hypot(north_m, east_m) > p["GF_RADIUS_M"]:
-            return f"beyond {p['GF_RADIUS_M']:g} m from home"
+        if kinds & TYPE_ALT_MAX and -down_m > p["FENCE_ALT_MAX"]:
+            return f"above the {p['FENCE_ALT_MAX']:g} m ceiling"
+        if kinds & TYPE_CIRCLE and math.hypot(north_m, east_m) > p["FENCE_RADIUS"]:
+            return f"beyond {p['FENCE_RADIUS']:g} m from home"
         geometry = self._zones_ned()
         if kinds & TYPE_POLYGON and geometry is not None:
             return geometry.breach(north_m, east_m)

@@ -42,9 +42,9 @@ class MissionExecution:
         return list(self.items)
 
     def limits(self) -> MissionLimits:
-        return MissionLimits(max_items=int(self.p["MIS_MAX_ITEMS"]),
-                             ceiling_m=self.p["GF_ALT_MAX_M"],
-                             fence_radius_m=self.p["GF_RADIUS_M"])  # fmt: skip
+        return MissionLimits(max_items=int(self.p["Q_MIS_MAX_ITEMS"]),
+                             ceiling_m=self.p["FENCE_ALT_MAX"],
+                             fence_radius_m=self.p["FENCE_RADIUS"])  # fmt: skip
 
     def replace_mission(self, items: list[MissionItem]) -> tuple[int, str]:
         result, reason = check_items(items, self.limits(), self.home)
@@ -105,7 +105,7 @@ class MissionExecution:
     def _start_plan_at(self, seq: int) -> None:
         here = self.nav.pos_ned_m if self.nav else (0.0, 0.0, 0.0)
         self.s.plan = build_plan(self.items, self.home, here,
-                                 default_radius_m=self.p["WPNAV_RADIUS"])  # fmt: skip
+                                 default_radius_m=self.si.wp_radius_m)  # fmt: skip
         idx = next((i for i, st in enumerate(self.s.plan) if st.seq >= seq), len(self.s.plan))
         self.s.plan_index = idx
         self.s.leg = None
@@ -114,7 +114,7 @@ class MissionExecution:
         ):
             # A mission without a take-off item (MAVSDK sends none): climb first.
             first_alt = next((-st.target_ned_m[2] for st in self.s.plan[idx:]
-                              if st.target_ned_m is not None), self.p["TKOFF_ALT_M"])  # fmt: skip
+                              if st.target_ned_m is not None), self.p["Q_TKOFF_ALT"])  # fmt: skip
             self.s.takeoff_alt_m = max(2.0, first_alt)
             self.s.rtl_phase = "mission-takeoff"
         else:

@@ -79,36 +79,38 @@ class Modes:
         self._set_mode("return", why)
         self.s.rtl_phase = "climb"
         n = self.nav.pos_ned_m
-        # home or the nearest rally point (fence.py), at RTL_ALT_M or the rally altitude
+        # home or the nearest rally point (fence.py), at RTL_ALT or the rally altitude
         self.s.return_ne_m, alt_m, self.s.return_name = self._return_point(n)
-        self.s.hold_point = (n[0], n[1], min(n[2], -max(self.p["RTL_ALT_M"], alt_m)))
+        self.s.hold_point = (n[0], n[1], min(n[2], -max(self.si.rtl_alt_m, alt_m)))
 
     # -- targets -----------------------------------------------------------------------
     def _yaw(self, yaw_deg: float | None = None) -> float | None:
         if yaw_deg is not None:
             return math.radians(yaw_deg)
-        return None if self.p["WPNAV_YAW_MODE"] >= 0.5 else self.s.yaw_hold_rad
+        behaviour = self.p["WP_YAW_BEHAVIOR"]  # 1 and 3: the direction of travel
+        face_travel = behaviour in (1, 3) or (behaviour == 2 and self.s.mode != "return")
+        return None if face_travel else self.s.yaw_hold_rad
 
     def _fly_target(self, start, point, *, yaw_deg: float | None = None) -> Target:
         return Target(motors="fly", pos_ned_m=point, line_start_ned_m=start,
-                      speed_mps=self.s.speed_mps, climb_mps=self.p["PILOT_SPEED_UP"],
+                      speed_mps=self.s.speed_mps, climb_mps=self.si.climb_mps,
                       descend_mps=1.5, yaw_rad=self._yaw(yaw_deg))  # fmt: skip
 
     def _takeoff_target(self, nav: NavState, alt_m: float) -> Target:
         base = self.s.hold_point
         return Target(motors="fly", pos_ned_m=(base[0], base[1], -alt_m),
-                      climb_mps=self.p["PILOT_SPEED_UP"], yaw_rad=self.s.yaw_hold_rad)  # fmt: skip
+                      climb_mps=self.si.climb_mps, yaw_rad=self.s.yaw_hold_rad)  # fmt: skip
 
     def _land_target(self, nav: NavState) -> Target:
         hp = self.s.hold_point
         agl = -nav.pos_ned_m[2]
-        rate = self.p["LAND_SPEED"] if agl < 5.0 else 1.5
+        rate = self.si.land_speed_mps if agl < 5.0 else 1.5
         return Target(motors="fly", pos_ned_m=(hp[0], hp[1], 0.0), descend_mps=rate,
                       yaw_rad=self.s.yaw_hold_rad, landing=True)  # fmt: skip
 
     def _return_target(self, nav: NavState) -> Target:
         s = self.s
-        rtl_alt = self.p["RTL_ALT_M"]
+        rtl_alt = self.si.rtl_alt_m
         if s.rtl_phase == "climb":
             if -nav.pos_ned_m[2] >= min(rtl_alt, -s.hold_point[2]) - 0.5:
                 s.rtl_phase = "home"
@@ -118,7 +120,7 @@ class Modes:
         if s.rtl_phase == "home":
             (north_m, east_m), pos = s.return_ne_m, nav.pos_ned_m
             home_pt = (north_m, east_m, s.hold_point[2])
-            if math.hypot(pos[0] - north_m, pos[1] - east_m) <= self.p["WPNAV_RADIUS"]:
+            if math.hypot(pos[0] - north_m, pos[1] - east_m) <= self.si.wp_radius_m:
                 s.rtl_phase = "land"
                 s.hold_point = (north_m, east_m, pos[2])
                 self.say(f"{s.return_name} reached: landing")

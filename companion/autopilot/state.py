@@ -45,53 +45,61 @@ MODE_NUMBER = {
 }
 
 # The autopilot's parameters, registered with the parameter store (companion/params.py:
-# each a typed, validated ParamSpec: the default within its bounds). The vehicle's
-# mission limits default to the ground station's (core/mission/limits.py).
+# each a typed, validated ParamSpec: the default within its bounds). The vehicle claims
+# ArduCopter (HEARTBEAT autopilot 3), so a parameter ArduCopter has keeps ArduCopter's
+# name, units and meaning (cm, cm/s, mGauss: ArduPilot metadata in QGC or MAVProxy then
+# tells the truth); ours carry the prefix Q_ (docs/COMPANION.md, "Parameters"). The
+# autopilot converts to metres, m/s and gauss once, in `settings.py`. The bounds are this
+# vehicle's (they may be narrower than ArduCopter's). The vehicle's mission limits
+# default to the ground station's (core/mission/limits.py).
 PARAMS: dict[str, ParamSpec] = {
     spec.name: spec
     for spec in (
-        ParamSpec(name="FS_GCS_ACTION", default=1, min=0, max=3, integer=True,
-                  description="GCS link loss: 0 continue, 1 return, 2 hold, 3 land"),
-        ParamSpec(name="FS_GCS_TIMEOUT", default=5.0, min=1.0, max=120.0,
-                  description="GCS heartbeat silence before the failsafe, s (wall)"),
-        ParamSpec(name="FS_GPS_ENABLE", default=1, min=0, max=1, integer=True,
+        ParamSpec(name="FS_GCS_ENABLE", default=1, min=0, max=7, integer=True,
+                  description="GCS link loss: 0 none, 1 RTL, 2 RTL (ArduCopter < 4.0), "
+                  "3 SmartRTL or RTL: RTL, 4 SmartRTL or Land: Land, 5 Land, "
+                  "6 DO_LAND_START or RTL: RTL, 7 Brake or Land: Brake (hold)"),
+        ParamSpec(name="FS_GCS_TIMEOUT", default=5.0, min=1.0, max=120.0, units="s",
+                  description="GCS heartbeat silence before the failsafe (wall clock)"),
+        ParamSpec(name="Q_FS_GPS_ENABLE", default=1, min=0, max=1, integer=True,
                   description="GPS loss: hold on dead reckoning, land when invalid"),
-        ParamSpec(name="FS_EST_ENABLE", default=1, min=0, max=1, integer=True,
+        ParamSpec(name="Q_FS_EST_ENABLE", default=1, min=0, max=1, integer=True,
                   description="estimator divergence: land"),
-        ParamSpec(name="GF_ENABLE", default=1, min=0, max=1, integer=True,
-                  description="geofence: return when outside"),
-        ParamSpec(name="GF_RADIUS_M", default=DEFAULT_LIMITS.fence_radius_m, min=10.0, max=50000.0,
-                  description="geofence radius about home, m"),
-        ParamSpec(name="GF_ALT_MAX_M", default=DEFAULT_LIMITS.ceiling_m, min=2.0, max=1000.0,
-                  description="geofence ceiling above home, m"),
-        ParamSpec(name="BATT_LOW_PCT", default=20, min=0, max=100, integer=True,
-                  description="battery percentage for return"),
-        ParamSpec(name="BATT_CRIT_PCT", default=10, min=0, max=100, integer=True,
-                  description="battery percentage for land"),
-        ParamSpec(name="WPNAV_SPEED", default=5.0, min=0.5, max=15.0,
-                  description="default horizontal speed, m/s"),
-        ParamSpec(name="WPNAV_RADIUS", default=1.0, min=0.2, max=50.0,
-                  description="default acceptance radius, m"),
-        ParamSpec(name="WPNAV_YAW_MODE", default=0, min=0, max=1, integer=True,
-                  description="yaw: 0 hold, 1 face the direction of travel"),
-        ParamSpec(name="PILOT_SPEED_UP", default=2.0, min=0.2, max=5.0,
-                  description="climb rate, m/s"),
-        ParamSpec(name="LAND_SPEED", default=0.7, min=0.2, max=2.0,
-                  description="final descent rate, m/s"),
-        ParamSpec(name="RTL_ALT_M", default=15.0, min=2.0, max=120.0,
-                  description="return altitude above home, m"),
-        ParamSpec(name="TKOFF_ALT_M", default=10.0, min=1.0, max=120.0,
-                  description="take-off altitude when a mission has none, m"),
-        ParamSpec(name="DISARM_DELAY", default=10.0, min=0.0, max=60.0,
-                  description="auto-disarm after landing or idle on ground, s"),
-        ParamSpec(name="MIS_MAX_ITEMS", default=DEFAULT_LIMITS.max_items, min=1, max=2000,
+        ParamSpec(name="FENCE_ENABLE", default=1, min=0, max=1, integer=True,
+                  description="geofence: 0 off, 1 on"),
+        ParamSpec(name="FENCE_RADIUS", default=DEFAULT_LIMITS.fence_radius_m, min=10.0,
+                  max=50000.0, units="m", description="circular fence radius about home"),
+        ParamSpec(name="FENCE_ALT_MAX", default=DEFAULT_LIMITS.ceiling_m, min=2.0, max=1000.0,
+                  units="m", description="fence ceiling above home"),
+        ParamSpec(name="Q_BATT_LOW_PCT", default=20, min=0, max=100, integer=True, units="%",
+                  description="battery remaining at which the vehicle returns"),
+        ParamSpec(name="Q_BATT_CRIT_PCT", default=10, min=0, max=100, integer=True, units="%",
+                  description="battery remaining at which the vehicle lands"),
+        ParamSpec(name="WPNAV_SPEED", default=500.0, min=50.0, max=1500.0, units="cm/s",
+                  description="horizontal speed between waypoints"),
+        ParamSpec(name="WPNAV_RADIUS", default=100.0, min=20.0, max=5000.0, units="cm",
+                  description="waypoint acceptance radius (items without their own)"),
+        ParamSpec(name="WP_YAW_BEHAVIOR", default=0, min=0, max=3, integer=True,
+                  description="yaw in missions and RTL: 0 never change yaw, 1 face next "
+                  "waypoint, 2 face next waypoint except RTL, 3 face along GPS course"),
+        ParamSpec(name="WPNAV_SPEED_UP", default=200.0, min=20.0, max=500.0, units="cm/s",
+                  description="climb rate in take-off, missions, guided and RTL"),
+        ParamSpec(name="LAND_SPEED", default=70.0, min=20.0, max=200.0, units="cm/s",
+                  description="descent rate of the final stage of landing (below 5 m)"),
+        ParamSpec(name="RTL_ALT", default=1500.0, min=200.0, max=12000.0, units="cm",
+                  description="RTL climbs to at least this altitude above home"),
+        ParamSpec(name="Q_TKOFF_ALT", default=10.0, min=1.0, max=120.0, units="m",
+                  description="take-off altitude when the command or mission gives none"),
+        ParamSpec(name="DISARM_DELAY", default=10, min=0, max=127, integer=True, units="s",
+                  description="auto-disarm after landing or idling on the ground; 0 never"),
+        ParamSpec(name="Q_MIS_MAX_ITEMS", default=DEFAULT_LIMITS.max_items, min=1, max=2000,
                   integer=True, description="most mission items accepted"),
-        ParamSpec(name="COMPASS_OFS_X", default=0.0, min=-2.0, max=2.0,
-                  description="magnetometer hard-iron offset x, gauss"),
-        ParamSpec(name="COMPASS_OFS_Y", default=0.0, min=-2.0, max=2.0,
-                  description="magnetometer hard-iron offset y, gauss"),
-        ParamSpec(name="COMPASS_OFS_Z", default=0.0, min=-2.0, max=2.0,
-                  description="magnetometer hard-iron offset z, gauss"),
+        ParamSpec(name="COMPASS_OFS_X", default=0.0, min=-2000.0, max=2000.0, units="mGauss",
+                  description="magnetometer hard-iron offset, x"),
+        ParamSpec(name="COMPASS_OFS_Y", default=0.0, min=-2000.0, max=2000.0, units="mGauss",
+                  description="magnetometer hard-iron offset, y"),
+        ParamSpec(name="COMPASS_OFS_Z", default=0.0, min=-2000.0, max=2000.0, units="mGauss",
+                  description="magnetometer hard-iron offset, z"),
         ParamSpec(name="FENCE_ACTION", default=1, min=0, max=5, integer=True,
                   allowed=(0, 1, 2, 4),  # 3 and 5 are SmartRTL, which this vehicle lacks
                   description="fence breach: 0 report only, 1 RTL or land, 2 land, "

@@ -3,8 +3,8 @@
 The ground station checks a file against them before it sends anything
 (`core.mission.checks.check_mission`: ceiling, longest leg, item count); the vehicle
 checks an upload (`core.mission.plan.check_items`: item count, ceiling, geofence radius
-about home), with its own values from its parameters (GF_ALT_MAX_M, GF_RADIUS_M,
-MIS_MAX_ITEMS, whose defaults are these).
+about home), with its own values from its parameters (FENCE_ALT_MAX, FENCE_RADIUS,
+Q_MIS_MAX_ITEMS, whose defaults are these).
 """
 
 from __future__ import annotations

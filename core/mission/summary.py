@@ -119,7 +119,7 @@ def alt_above_home_m(item: MissionItem, reference: Reference) -> float:
     return item.alt_m
 
 
-CLIMB_M_S = 2.0  # the companion's climb limit (PILOT_SPEED_UP, VerticalLimits.climb_mps)
+CLIMB_M_S = 2.0  # the companion's climb limit (WPNAV_SPEED_UP, VerticalLimits.climb_mps)
 DESCENT_M_S = 1.0  # and its descent limit (VerticalLimits.descent_mps)
 
 

@@ -153,7 +153,7 @@ def linked(args: argparse.Namespace, *, wait: bool = True):
 def warn_if_flying(link: Link) -> None:
     """Warn (stderr) when a one-shot command leaves the vehicle armed: once this process
     exits nobody sends the ground-station heartbeat, and the vehicle's GCS failsafe
-    (FS_GCS_TIMEOUT, FS_GCS_ACTION) will act, as ArduPilot's does."""
+    (FS_GCS_TIMEOUT, FS_GCS_ENABLE) will act, as ArduPilot's does."""
     with contextlib.suppress(LinkTimeout, OSError):
         link.wait_for({"HEARTBEAT"}, 1.5)  # one sent after the command took effect
     if link.armed:

@@ -181,7 +181,7 @@ def test_leaving_the_geofence_returns_home_and_inside_again_clears_it(hovering):
     lat, lon, _ = ned2geodetic(40.0, 0.0, 0.0, *f.autopilot.home)
     f.autopilot.command(GOTO, (0, 0, 0, 0, float(lat), float(lon), 10.0), frame=6)
     f.run(20.0)
-    f.autopilot.p["GF_RADIUS_M"] = 25.0  # the ground station shrinks the fence
+    f.autopilot.p["FENCE_RADIUS"] = 25.0  # the ground station shrinks the fence
     assert f.run(3.0, until=lambda g: g.autopilot.s.mode == "return")
     assert any("FAILSAFE geofence" in t for t in f.texts())
     assert f.run(30.0, until=lambda g: "geofence" not in g.autopilot.s.failsafes)

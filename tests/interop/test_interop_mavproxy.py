@@ -83,11 +83,11 @@ def test_mavproxy_loads_a_wpl_mission_flies_it_in_auto_and_lands(spawn, tmp_path
             assert (cmd, frame) == (row[3], row[2])
             assert (lat, lon, alt) == pytest.approx(row[8:11], abs=1e-6)
 
-        mp.send("param set WPNAV_SPEED 4")
-        show_until(mp, "WPNAV_SPEED", "4.0")
-        mp.send("param set WPNAV_SPEED 99")
-        mp.wait_for(r"Param not set: WPNAV_SPEED: 99 is outside", 10.0)
-        show_until(mp, "WPNAV_SPEED", "4.0")
+        mp.send("param set WPNAV_SPEED 400")  # cm/s, ArduCopter's unit
+        show_until(mp, "WPNAV_SPEED", "400.0")
+        mp.send("param set WPNAV_SPEED 9900")
+        mp.wait_for(r"Param not set: WPNAV_SPEED: 9900 cm/s is outside", 10.0)
+        show_until(mp, "WPNAV_SPEED", "400.0")
 
         mp.send("mode AUTO")
         mp.wait_for(r"DO_SET_MODE: ACCEPTED", 10.0)

@@ -71,12 +71,12 @@ async def fly(port: int) -> dict:
         await mission.upload_mission(MissionPlan(plan))
         downloaded = await raw.download_mission()
 
-        assert await param.get_param_float("WPNAV_SPEED") == 5.0
-        await param.set_param_float("WPNAV_SPEED", 6.0)
-        assert await param.get_param_float("WPNAV_SPEED") == 6.0
+        assert await param.get_param_float("WPNAV_SPEED") == 500.0  # cm/s, ArduCopter's
+        await param.set_param_float("WPNAV_SPEED", 600.0)
+        assert await param.get_param_float("WPNAV_SPEED") == 600.0
         refused = None
         try:
-            await param.set_param_float("WPNAV_SPEED", 99.0)
+            await param.set_param_float("WPNAV_SPEED", 9900.0)
         except ParamError as exc:
             refused = exc
 

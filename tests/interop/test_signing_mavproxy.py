@@ -37,12 +37,12 @@ def test_mavproxy_is_refused_until_it_signs_with_the_passphrase_key(spawn, tmp_p
         mp.send(f"signing key {PASSPHRASE}")
         mp.wait_for(r"Received (\d+) parameters", 30.0)
         for _ in range(10):  # as a user would: set again if the first did not take
-            mp.send("param set WPNAV_SPEED 4")
+            mp.send("param set WPNAV_SPEED 400")
             mp.send("param show WPNAV_SPEED")
-            if mp.wait_for(r"WPNAV_SPEED\s+(-?[\d.]+)", 10.0).group(1) == "4.0":
+            if mp.wait_for(r"WPNAV_SPEED\s+(-?[\d.]+)", 10.0).group(1) == "400.0":
                 break
         else:
-            raise AssertionError("WPNAV_SPEED never became 4.0:\n" + "\n".join(mp.lines[-20:]))
+            raise AssertionError("WPNAV_SPEED never became 400.0:\n" + "\n".join(mp.lines[-20:]))
         mp.send("exit")
     finally:
         mp.stop()

@@ -20,7 +20,8 @@ from core.mission.files import read_mission
 from core.mission.model import Home, Mission, MissionItem
 from gcs.link import Link, Timing, pymavlink_device
 from gcs.mission_transfer import clear_mission, download_mission, upload_mission
-from gcs.params import load_params, param_get, param_list, param_set, read_param_file
+from gcs.param_files import read_param_file
+from gcs.params import load_params, param_get, param_list, param_set
 from gcs.status import collect_status
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"

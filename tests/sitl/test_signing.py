@@ -270,4 +270,4 @@ def test_param_set_without_a_key_on_a_signing_vehicle_says_the_link_is_signed(si
     with Link(url=f"udpout:127.0.0.1:{vehicle.port}", timeout_s=3, timing=FAST) as link:
         link.wait_vehicle()
         with pytest.raises(LinkTimeout, match="the vehicle signs its link: pass --key FILE"):
-            param_set(link, "WPNAV_SPEED", 4.0)
+            param_set(link, "WPNAV_SPEED", 400.0)

@@ -33,7 +33,7 @@ def test_health_is_ready_exactly_when_arming_is_accepted(case):
     elif case == "home not set":
         ap.home = None
     elif case == "battery critical":
-        ap.p["BATT_CRIT_PCT"] = 100  # every charge is critical
+        ap.p["Q_BATT_CRIT_PCT"] = 100  # every charge is critical
     says = health_says_ready(ap)
     armed = ap.command(400, (1.0,)).accepted
     assert says == armed == (case == "ready")
