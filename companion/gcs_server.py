@@ -110,6 +110,12 @@ MAX_RATE_HZ = 50.0
 QUIET_REPEAT_S = 10.0  # a DEBUG refusal text is not repeated sooner than this
 RETRANSMIT_WINDOW_S = 10.0  # a repeated command this soon after the first is a resend
 HOME_UNKNOWN = "home position not known yet"
+POSITION_TARGETS = frozenset(
+    (
+        M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+        M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
+    )
+)
 
 STAT_NAMES = (
     "rx_datagrams",
@@ -132,6 +138,8 @@ STAT_NAMES = (
     "mission_rerequests",
     "mission_timeouts",
     "params_rejected",
+    "position_targets",
+    "position_targets_refused",
     "signing_rejected",
 )
 
@@ -334,6 +342,12 @@ class GcsServer:
                 self.autopilot.gcs_heartbeat(now_s)
         elif msg_id in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._on_command(msg, client)
+        elif msg_id in POSITION_TARGETS:  # guided / offboard set-points: no ACK in MAVLink
+            self.stats["position_targets"] += 1
+            refused = self.autopilot.position_target(mav_wire.position_target(msg))
+            if refused:
+                self.stats["position_targets_refused"] += 1
+                self._say_quietly(refused, WARNING)
         elif msg_id == M.MAVLINK_MSG_ID_SET_MODE:
             result = self.autopilot.set_mode(msg.custom_mode)
             self._ack(client, M.MAVLINK_MSG_ID_SET_MODE, result, "set mode")
@@ -511,13 +525,14 @@ class GcsServer:
         for link in self.links:
             link.send(msg, self._now_s)
 
-    def _say_quietly(self, text: str) -> None:
-        """A DEBUG STATUSTEXT, not repeated within QUIET_REPEAT_S (MAVSDK asks for home
-        every 2 s until it has it: one line, not one every 2 s)."""
+    def _say_quietly(self, text: str, severity: int = DEBUG) -> None:
+        """A STATUSTEXT (DEBUG unless told), not repeated within QUIET_REPEAT_S (MAVSDK
+        asks for home every 2 s until it has it, and streams set-points at 20 Hz: one
+        line, not one each time)."""
         said = self._quiet_said.get(text)
         if said is None or self._now_s - said >= QUIET_REPEAT_S:
             self._quiet_said[text] = self._now_s
-            self.say(text, DEBUG)
+            self.say(text, severity)
 
 
 def _message_id(value: float) -> int:

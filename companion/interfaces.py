@@ -20,6 +20,7 @@ from typing import Protocol
 from pymavlink.dialects.v20 import ardupilotmega as copter  # ArduCopter's COPTER_MODE
 from pymavlink.dialects.v20 import common as mavlink
 
+from core.mavlink import PositionTarget
 from core.mission.plan import MissionItem
 
 # ArduCopter custom-mode numbers (docs/INTEROP.md) and the companion's mode behind each.
@@ -122,6 +123,11 @@ class Autopilot(Protocol):
         ...
 
     def set_mode(self, custom_mode: int) -> CommandResult: ...
+
+    def position_target(self, target: PositionTarget) -> str:
+        """A SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT (decoded): '' when taken, else
+        why not (the server says it as a STATUSTEXT)."""
+        ...
 
     def mission_items(self) -> list[MissionItem]: ...
 

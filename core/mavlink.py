@@ -414,3 +414,49 @@ def mavlink_fields(msg) -> dict:
             value = list(value)
         out[name] = value
     return out
+
+
+# ------------------------------------------------------------ position targets (guided)
+IGNORE_POSITION = 0b0000_0000_0111  # POSITION_TARGET_TYPEMASK_X/Y/Z_IGNORE
+IGNORE_VELOCITY = 0b0000_0011_1000  # VX/VY/VZ
+IGNORE_ACCEL = 0b0001_1100_0000  # AX/AY/AZ
+IGNORE_YAW = 1024
+IGNORE_YAW_RATE = 2048
+
+
+@dataclass(frozen=True, kw_only=True)
+class PositionTarget:
+    """SET_POSITION_TARGET_LOCAL_NED or _GLOBAL_INT, decoded by its type_mask: a part that
+    is ignored is None. As ArduCopter reads the mask, one ignored axis ignores the whole
+    vector. `position` is north, east, down (m) in a local frame, or latitude, longitude
+    (degrees) and altitude (m) in a global one."""
+
+    frame: int
+    is_global: bool
+    position: tuple[float, float, float] | None
+    velocity_mps: tuple[float, float, float] | None  # north, east, down (or body x, y, z)
+    accel_mps2: tuple[float, float, float] | None
+    yaw_rad: float | None
+    yaw_rate_rad_s: float | None
+
+
+def position_target(msg) -> PositionTarget:
+    mask = msg.type_mask
+    is_global = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT
+    if is_global:
+        position = (e7_to_deg(msg.lat_int), e7_to_deg(msg.lon_int), float(msg.alt))
+    else:
+        position = (float(msg.x), float(msg.y), float(msg.z))
+
+    def unless(bits: int, value):
+        return None if mask & bits else value
+
+    return PositionTarget(
+        frame=msg.coordinate_frame,
+        is_global=is_global,
+        position=unless(IGNORE_POSITION, position),
+        velocity_mps=unless(IGNORE_VELOCITY, (float(msg.vx), float(msg.vy), float(msg.vz))),
+        accel_mps2=unless(IGNORE_ACCEL, (float(msg.afx), float(msg.afy), float(msg.afz))),
+        yaw_rad=unless(IGNORE_YAW, float(msg.yaw)),
+        yaw_rate_rad_s=unless(IGNORE_YAW_RATE, float(msg.yaw_rate)),
+    )

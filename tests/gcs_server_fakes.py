@@ -101,6 +101,10 @@ class FakeAutopilot:
         self.calls.append(("set_mode", custom_mode))
         return self.mode_results.get(custom_mode, CommandResult(0))
 
+    def position_target(self, target) -> str:
+        self.calls.append(("position_target", target))
+        return ""
+
     def mission_items(self) -> list[MissionItem]:
         return list(self.items)
 

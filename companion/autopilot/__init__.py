@@ -37,6 +37,7 @@ from collections import deque
 from companion.autopilot.commands import Commands
 from companion.autopilot.failsafes import Failsafes
 from companion.autopilot.fence import Geofence
+from companion.autopilot.guided import Guided
 from companion.autopilot.mission_exec import MissionExecution
 from companion.autopilot.modes import Modes
 from companion.autopilot.settings import Settings
@@ -80,12 +81,13 @@ __all__ = [
 ]  # fmt: skip
 
 
-class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes, Geofence):
+class FlightAutopilot(Commands, Modes, MissionExecution, Failsafes, Geofence, Guided):
     """Implements `companion.interfaces.Autopilot` over a NavState stream.
 
-    The parts (commands, modes, mission execution, failsafes) are mixins over one shared
-    state (`self.s`, `self.p`, `self.nav`, `self.home`); this class holds that state, the
-    read-only views the rest of the companion uses, and the event queues."""
+    The parts (commands, modes, mission execution, failsafes, guided set-points) are
+    mixins over one shared state (`self.s`, `self.p`, `self.nav`, `self.home`); this class
+    holds that state, the read-only views the rest of the companion uses, and the event
+    queues."""
 
     def __init__(self, *, params: dict[str, float] | None = None) -> None:
         self.p = {name: spec.default for name, spec in PARAMS.items()}

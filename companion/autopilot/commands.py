@@ -166,5 +166,6 @@ class Commands:
         if breach:
             return CommandResult(DENIED, f"go-to refused: the point is {breach}")
         self.s.goto_point = (n, e, min(d, -1.0))
+        self.s.guided_vel_mps = None
         self._set_mode("guided", f"go to {n:.1f} N {e:.1f} E {-d:.1f} m")
         return CommandResult(ACCEPTED)

@@ -26,6 +26,7 @@ class Modes:
         if mode != self.s.mode:
             old = self.s.mode
             self.s.mode = mode
+            self.s.guided_vel_mps = None  # a velocity set-point is for the guided mode it came in
             self.say(f"mode {old} -> {mode}" + (f" ({why})" if why else ""), NOTICE)
         if mode == "hold" and self.nav is not None:
             self.s.hold_point = self.nav.pos_ned_m
@@ -153,7 +154,7 @@ class Modes:
             else:
                 return self._takeoff_target(nav, s.takeoff_alt_m)
         if s.mode == "guided":
-            return self._fly_target(None, s.goto_point)
+            return self._guided_target(nav)
         if s.mode == "mission":
             return self._mission_target(nav)
         if s.mode == "hold":

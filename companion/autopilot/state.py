@@ -170,3 +170,5 @@ class _State:
     return_ne_m: tuple[float, float] = (0.0, 0.0)  # where the return goes: home or rally
     return_name: str = "home"
     jumps_done: dict[int, int] = field(default_factory=dict)  # DO_JUMP seq -> jumps made
+    guided_vel_mps: tuple[float, float, float] | None = None  # a guided velocity set-point
+    guided_vel_s: float = 0.0  # when it came (nav time)

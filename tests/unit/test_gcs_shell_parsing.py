@@ -21,7 +21,7 @@ def test_completion_offers_the_commands_then_their_actions_and_options(parser):
     assert candidates(parser, [], "mi") == ["mission"]
     assert {"arm", "takeoff", "shell", "exit", "help"} <= set(candidates(parser, [], ""))
     assert candidates(parser, ["mission"], "up") == ["upload"]
-    assert candidates(parser, ["param"], "") == ["get", "list", "load", "save", "set"]
+    assert candidates(parser, ["param"], "") == ["get", "list", "load", "save", "set", "show"]
     assert "--force" in candidates(parser, ["disarm"], "--f")
     assert candidates(parser, ["mission", "show"], "--ho") == ["--home"]
 
