@@ -34,8 +34,8 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def start_vehicle(spawn, gcs_url: str):
-    """quad-sim and quad-companion, the companion's ground station at `gcs_url`."""
+def start_vehicle(spawn, gcs_url: str, *more_gcs_urls: str):
+    """quad-sim and quad-companion, the companion's ground station at `gcs_url` (and more)."""
     sim = spawn(
         [
             str(BIN / "quad-sim"),
@@ -60,6 +60,7 @@ def start_vehicle(spawn, gcs_url: str):
             f"udpout:127.0.0.1:{sim_port}",
             "--gcs",
             gcs_url,
+            *(arg for url in more_gcs_urls for arg in ("--gcs", url)),
             "--gps-profile",
             "modern",
             "--no-zenoh",
