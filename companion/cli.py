@@ -223,6 +223,7 @@ def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
 
     from companion.attitude.calibration import mag_hard_iron
     from companion.autopilot import PARAMS
+    from companion.autopilot.param_upgrade import upgrade_v1
     from companion.params import ParamStore
 
     try:
@@ -235,7 +236,7 @@ def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
     print(f"quad-companion: hard-iron offset {x:.4f}, {y:.4f}, {z:.4f} gauss; field "
           f"{fit.field_strength:.4f} gauss, fit residual {fit.rms_residual:.4f} gauss")  # fmt: skip
     if params_path is not None:
-        store = ParamStore(path=params_path)
+        store = ParamStore(path=params_path, upgrade=upgrade_v1)
         for axis, gauss in zip("XYZ", fit.offset, strict=True):
             name = f"COMPASS_OFS_{axis}"  # ArduCopter's, in mGauss
             store.add(PARAMS[name])

@@ -25,9 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 MAX_NAME_LEN = 16  # MAVLink param_id is char[16]
-FILE_VERSION = 1
+FILE_VERSION = 2  # 2: the autopilot's ArduCopter names and units (issue 19); 1 is upgraded
 
 ChangeCallback = Callable[[str, float], None]
+Upgrade = Callable[[dict[str, float]], dict[str, float]]  # version-1 values -> version 2
 
 
 class ParamError(ValueError):
@@ -106,16 +107,24 @@ class ParamStore:
     None keeps values in memory only. A file that cannot be read raises ParamError;
     saved values that are unknown at the time are kept in the file, and saved values
     that no longer fit their parameter's bounds are ignored with a note in `warnings`.
+    A version-1 file is read through `upgrade` (the owner's renames and unit changes;
+    none: taken as it is) and written back as version 2 at the next change.
     """
 
-    def __init__(self, *, path: str | Path | None = None) -> None:
+    def __init__(self, *, path: str | Path | None = None, upgrade: Upgrade | None = None) -> None:
         self.path = Path(path) if path is not None else None
         self._specs: dict[str, ParamSpec] = {}
         self._values: dict[str, float] = {}
         self._order: list[str] = []
         self._callbacks: dict[str, list[ChangeCallback]] = {}
-        self._saved: dict[str, float] = _load(self.path) if self.path is not None else {}
         self.warnings: list[str] = []
+        version, saved = _load(self.path) if self.path is not None else (FILE_VERSION, {})
+        if version == 1 and upgrade is not None:
+            upgraded = upgrade(saved)
+            if upgraded != saved:
+                self.warnings.append(f"{self.path}: version 1 file upgraded to version 2 names")
+            saved = upgraded
+        self._saved: dict[str, float] = saved
 
     # -- registration --------------------------------------------------------------
     def register(
@@ -240,23 +249,23 @@ class ParamStore:
             callback(name, value)
 
 
-def _load(path: Path) -> dict[str, float]:
-    """Saved values by name; {} when the file does not exist yet."""
+def _load(path: Path) -> tuple[int, dict[str, float]]:
+    """The file's version and its saved values by name; nothing when it does not exist."""
     if not path.exists():
-        return {}
+        return FILE_VERSION, {}
     try:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ParamError(f"{path}: cannot read parameters: {exc}") from exc
     params = data.get("params") if isinstance(data, dict) else None
-    if not isinstance(params, dict) or data.get("version") != FILE_VERSION:
+    if not isinstance(params, dict) or data.get("version") not in (1, FILE_VERSION):
         raise ParamError(
-            f"{path}: not a version {FILE_VERSION} parameter file "
-            '({"version": 1, "params": {NAME: value}})'
+            f"{path}: not a version 1 or {FILE_VERSION} parameter file "
+            f'({{"version": {FILE_VERSION}, "params": {{NAME: value}}}})'
         )
     saved: dict[str, float] = {}
     for name, value in params.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ParamError(f"{path}: {name!r} has a non-numeric value {value!r}")
         saved[str(name)] = float(value)
-    return saved
+    return data["version"], saved

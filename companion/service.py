@@ -60,15 +60,18 @@ class ServiceConfig:
 
 class CompanionService:
     def __init__(self, config: ServiceConfig, *, log: Callable[[str], None] = print) -> None:
+        from companion.autopilot.param_upgrade import upgrade_v1
         from companion.gcs_server import GcsServer
         from companion.params import ParamStore
 
         self.config = config
         self.log = log
-        self.params = ParamStore(path=config.params_file)
+        self.params = ParamStore(path=config.params_file, upgrade=upgrade_v1)
         values = {}
         for name, spec in PARAMS.items():
             values[name] = self.params.add(spec, on_change=self._param_changed)
+        for warning in self.params.warnings:  # an upgraded file, a saved value refused
+            log(f"quad-companion: parameters: {warning}")
         self.autopilot = FlightAutopilot(params=values)
         self.autopilot.status_fn = self.status
         self.pipeline = Pipeline(

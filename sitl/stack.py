@@ -373,7 +373,7 @@ class Stack:
         params = {**self.compass_params.get(vehicle_id, {}), **cfg.params()}
         if params:
             params_path = cfg.out_dir / f"companion{suffix}_params.json"
-            params_path.write_text(json.dumps({"version": 1, "params": params}, indent=1) + "\n")
+            params_path.write_text(json.dumps({"version": 2, "params": params}, indent=1) + "\n")
             companion_args += ["--params", str(params_path)]
         procs.companion = Child(
             f"companion{suffix}",

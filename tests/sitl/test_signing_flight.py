@@ -112,7 +112,7 @@ def test_a_signed_session_flies_and_refuses_unsigned_and_wrong_key_clients(
     mission = tmp_path / "hop.waypoints"
     mission.write_text(MISSION)
     params = tmp_path / "params.json"  # lockstep: no idle auto-disarm (sim time runs ahead)
-    params.write_text(json.dumps({"version": 1, "params": {"DISARM_DELAY": 0.0}}))
+    params.write_text(json.dumps({"version": 2, "params": {"DISARM_DELAY": 0.0}}))
     sim = spawn(python_module("sim.cli", "--link", "udpin:127.0.0.1:0", "--seed", "3",
                               "--gps-profile", "modern", "--sensor-profile", "modern",
                               "--zenoh-connect", capture.endpoint))  # fmt: skip

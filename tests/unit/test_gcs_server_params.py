@@ -125,7 +125,7 @@ def test_saved_values_out_of_bounds_are_ignored_and_unknown_ones_kept(tmp_path):
 
 @pytest.mark.parametrize(
     "text",
-    ["{not json", '{"version": 2, "params": {}}', "[1, 2]", '{"version": 1, "params": {"A": "x"}}'],
+    ["{not json", '{"version": 3, "params": {}}', "[1, 2]", '{"version": 1, "params": {"A": "x"}}'],
 )
 def test_an_unreadable_parameter_file_is_refused(tmp_path, text):
     path = tmp_path / "params.json"

@@ -144,3 +144,23 @@ def test_show_and_refusals_carry_range_units_and_meaning(vehicle, capsys):
     assert "LAND_SPEED: asked for 90, the vehicle kept 70 (range 20 .. 200 cm/s)" in err
     assert gcs(vehicle, "param", "set", "FS_GCS_ENABLE", "1.5") == EXIT_BAD_INPUT
     assert "(range 0 .. 7)" in capsys.readouterr().err
+
+
+def test_a_version_1_parameter_file_is_read_in_todays_names_and_units(tmp_path):
+    from companion.autopilot.param_upgrade import upgrade_v1
+    from companion.params import ParamStore
+
+    path = tmp_path / "vehicle.json"
+    path.write_text(json.dumps({"version": 1, "params": {
+        "WPNAV_SPEED": 6.0, "GF_RADIUS_M": 300.0, "COMPASS_OFS_X": 0.12, "FS_GCS_ACTION": 2,
+        "RTL_ALT_M": 20.0, "DISARM_DELAY": 5.0}}))  # fmt: skip
+    store = ParamStore(path=path, upgrade=upgrade_v1)
+    for spec in PARAMS.values():
+        store.add(spec)
+    assert store["WPNAV_SPEED"] == 600.0 and store["FENCE_RADIUS"] == 300.0
+    assert store["COMPASS_OFS_X"] == pytest.approx(120.0) and store["RTL_ALT"] == 2000.0
+    assert store["FS_GCS_ENABLE"] == 7 and store["DISARM_DELAY"] == 5  # 2 hold is 7 brake
+    assert any("upgraded" in w for w in store.warnings)
+    store.set("LAND_SPEED", 80.0)
+    saved = json.loads(path.read_text())
+    assert saved["version"] == 2 and saved["params"]["WPNAV_SPEED"] == 600.0
