@@ -3,7 +3,8 @@
 MAVSDK 4.x (its C++ core in-process) against the real simulator and companion on
 loopback: take off, start Offboard (with an ArduPilot autopilot MAVSDK asks for GUIDED
 and streams SET_POSITION_TARGET_LOCAL_NED at 20 Hz), fly a 20 m square by position
-set-points and check that the vehicle comes within 0.5 m of each corner, fly one leg by
+set-points and check that the vehicle comes within 0.5 m of each corner, fly 10 m east by
+a velocity set-point (2 m/s) and check the speed, fly one leg by
 a global set-point (SET_POSITION_TARGET_GLOBAL_INT, altitude above home), stop Offboard,
 then `action.goto_location` (DO_REPOSITION) and land.
 """
@@ -22,6 +23,7 @@ from mavsdk.asyncio.plugins.offboard import (
     OffboardError,
     PositionGlobalYaw,
     PositionNedYaw,
+    VelocityNedYaw,
 )
 from mavsdk.asyncio.plugins.telemetry import LandedState, TelemetryAsync
 from test_interop_mavsdk import first
@@ -29,6 +31,7 @@ from test_interop_mavsdk import first
 SIDE_M = 20.0
 ALT_M = 10.0
 CORNER_TOLERANCE_M = 1.5  # "arrived": this close, and slower than 0.5 m/s
+VELOCITY_MPS = 2.0
 VISITED_M = 0.5  # the closest approach to each corner (measured: 0.03 to 0.12 m)
 M_PER_DEG_LAT = 111_200.0
 
@@ -93,6 +96,16 @@ async def fly(port: int) -> dict:
             await offboard.set_position_ned(PositionNedYaw(north, east, -ALT_M, 0.0))
             closest.append(await fly_to(telemetry, north, east, 60.0, f"corner {dn:g} N {de:g} E"))
 
+        # a velocity set-point: 2 m/s east for 10 m (SET_POSITION_TARGET_LOCAL_NED, velocity)
+        await offboard.set_velocity_ned(VelocityNedYaw(0.0, VELOCITY_MPS, 0.0, 0.0))
+        east_mps: list[float] = []
+
+        def ten_m_east(pv) -> bool:
+            east_mps.append(pv.velocity.east_m_s)
+            return pv.position.east_m - start[1] > 10.0
+
+        await first(telemetry.subscribe_position_velocity_ned(), ten_m_east, 60.0, "10 m east")
+
         # one leg by a global set-point: 15 m north of home, 10 m above it
         target_lat = home.latitude_deg + 15.0 / M_PER_DEG_LAT
         await offboard.set_position_global(
@@ -119,6 +132,7 @@ async def fly(port: int) -> dict:
         position = await telemetry.position()
         return dict(
             active=active,
+            east_mps=east_mps,
             closest=closest,
             global_closest=global_closest,
             goto_closest=goto_closest,
@@ -147,6 +161,8 @@ def test_mavsdk_offboard_flies_a_square_then_goes_to_a_point_and_lands(spawn):
 
     assert run["active"], "MAVSDK did not see Offboard active (GUIDED)"
     assert all(d <= VISITED_M for d in run["closest"]), run["closest"]
+    cruise = sorted(run["east_mps"])[len(run["east_mps"]) // 2 :]  # the faster half
+    assert abs(cruise[0] - VELOCITY_MPS) < 0.3 and max(cruise) < VELOCITY_MPS + 0.4, cruise
     assert run["global_closest"] <= VISITED_M
     assert run["goto_closest"] <= VISITED_M
     north, east = run["landed_at"]
