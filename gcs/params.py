@@ -1,15 +1,16 @@
-"""Vehicle parameters over a `Link` (mavlink.io, services/parameter), and parameter files.
+"""Vehicle parameters over a `Link` (mavlink.io, services/parameter).
 
-List: PARAM_REQUEST_LIST, then every PARAM_VALUE (param_index of param_count); indices
-still missing after a quiet `param_timeout_s` are asked for one by one with
-PARAM_REQUEST_READ, at most `param_tries` rounds. Get: PARAM_REQUEST_READ by name,
-`param_tries` tries. Set: PARAM_SET with the parameter's own type, confirmed by the
-PARAM_VALUE the vehicle sends back, `param_tries` tries; a vehicle that answers with
-another value has refused. Integer parameters (MAV_PARAM_TYPE_INT*) travel in the encoding
-the vehicle declares in AUTOPILOT_VERSION (asked for once per link): ArduPilot's cast (the
-float of the integer, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST) or PX4's bytewise (the
-integer's bytes, ..._PARAM_ENCODE_BYTEWISE); a vehicle that declares neither, or does not
-answer, is taken to cast (ArduPilot's rule, and this companion's default).
+List: PARAM_REQUEST_LIST, then every PARAM_VALUE (param_index of param_count); indices still
+missing after a quiet `param_timeout_s` are asked for one by one with PARAM_REQUEST_READ, at
+most `param_tries` rounds. Get: PARAM_REQUEST_READ by name, `param_tries` tries (an unknown
+name is refused sooner: `PROBE_ROUNDS`). Set: PARAM_SET with the parameter's own type,
+confirmed by the PARAM_VALUE the vehicle sends back, `param_tries` tries; a vehicle that
+answers with another value has refused. Integer parameters (MAV_PARAM_TYPE_INT*) travel in
+the encoding the vehicle declares in AUTOPILOT_VERSION (asked for once per link):
+ArduPilot's cast (the float of the integer, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST) or
+PX4's bytewise (the integer's bytes, ..._PARAM_ENCODE_BYTEWISE); a vehicle that declares
+neither, or does not answer, is taken to cast (ArduPilot's rule, and this companion's
+default).
 
 Files (QGC `.params`, MAVProxy's `NAME VALUE`): `gcs/param_files.py`. Metadata (range,
 units, meaning) of the companion's parameters: `core/param_meta.py`, added to refusals.
@@ -37,6 +38,10 @@ from core.param_meta import lookup, metadata
 from gcs.link import Link
 
 _INTEGER_TYPES = PARAM_INTEGER_TYPES
+# An unknown name is not answered (ArduPilot's rule, and this companion's): after the first
+# silence each request goes with a read of index 0; when that is answered and the name is
+# not, PROBE_ROUNDS times, the name is refused at once instead of after every retry.
+PROBE_ROUNDS = 2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -123,11 +128,26 @@ def param_get(link: Link, name: str) -> ParamValue:
     encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
-    for _ in range(timing.param_tries):
+    answered = 0  # rounds in which the vehicle answered the probe but not the name
+    for attempt in range(timing.param_tries):
         link.mav.param_request_read_send(sysid, compid, name.encode("ascii"), -1)
-        msg = link.wait_for({"PARAM_VALUE"}, timing.param_timeout_s, lambda m: m.param_id == name)
-        if msg is not None:
+        if attempt:  # after one silence: does the vehicle answer parameter reads at all?
+            link.mav.param_request_read_send(sysid, compid, b"", 0)
+        probing = attempt > 0
+        msg = link.wait_for(
+            {"PARAM_VALUE"},
+            timing.param_timeout_s,
+            lambda m, probing=probing: m.param_id == name or (probing and m.param_index == 0),
+        )
+        if msg is not None and msg.param_id == name:
             return _param_value(msg, encoding)
+        if msg is not None:  # the probe's answer came, after the name's place in line
+            answered += 1
+            if answered == PROBE_ROUNDS:
+                raise VehicleRefused(
+                    f"no parameter {name!r}: the vehicle answers parameter reads but not "
+                    f"this name ({attempt + 1} requests){_did_you_mean(name)}"
+                )
     raise link.unanswered(
         VehicleRefused(
             f"no parameter {name!r}: no PARAM_VALUE after {timing.param_tries} requests of "

@@ -164,3 +164,13 @@ def test_a_version_1_parameter_file_is_read_in_todays_names_and_units(tmp_path):
     store.set("LAND_SPEED", 80.0)
     saved = json.loads(path.read_text())
     assert saved["version"] == 2 and saved["params"]["WPNAV_SPEED"] == 600.0
+
+
+def test_an_unknown_name_is_refused_once_the_vehicle_is_seen_answering_others(vehicle, capsys):
+    # Before: five silent requests of 1 s each. Now: the first silence, then two requests
+    # sent with a read of index 0 that the vehicle answers: refused after those.
+    assert gcs(vehicle, "param", "get", "wpnav_sped") == EXIT_REFUSED
+    err = capsys.readouterr().err
+    assert "no parameter 'WPNAV_SPED': the vehicle answers parameter reads but not this" in err
+    assert "(3 requests) (did you mean WPNAV_SPEED or WPNAV_SPEED_UP?)" in err
+    assert vehicle.log.counts["PARAM_REQUEST_READ"] == 3 + 2
