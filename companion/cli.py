@@ -11,6 +11,7 @@ from pathlib import Path
 from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS
 from companion.gps_kf import RECEIVERS
 from core.bus import add_zenoh_arguments
+from core.version import add_version_option
 
 
 class _Parser(argparse.ArgumentParser):
@@ -26,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         "ArduCopter-style identity and mode numbers) for ground stations such as quad-gcs, "
         "MAVProxy and MAVSDK. Its clock is the simulator's sensor time stamps.",
     )
+    add_version_option(p)
     p.add_argument(
         "--sim",
         default="udpout:127.0.0.1:4560",
@@ -121,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CSV",
         help="fit the compass hard-iron offset to readings taken while the vehicle was turned "
         "through many attitudes (quad-sim --mag-calibration writes them), store it in "
-        "--params FILE as COMPASS_OFS_X/Y/Z, and exit",
+        "--params FILE as COMPASS_OFS_X/Y/Z (mGauss, as ArduCopter's), and exit",
     )
     p.add_argument(
         "--duration",
@@ -221,6 +223,7 @@ def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
 
     from companion.attitude.calibration import mag_hard_iron
     from companion.autopilot import PARAMS
+    from companion.autopilot.param_upgrade import upgrade_v1
     from companion.params import ParamStore
 
     try:
@@ -233,10 +236,11 @@ def _calibrate_mag(csv_path: Path, params_path: Path | None) -> int:
     print(f"quad-companion: hard-iron offset {x:.4f}, {y:.4f}, {z:.4f} gauss; field "
           f"{fit.field_strength:.4f} gauss, fit residual {fit.rms_residual:.4f} gauss")  # fmt: skip
     if params_path is not None:
-        store = ParamStore(path=params_path)
-        for name, value in (("COMPASS_OFS_X", x), ("COMPASS_OFS_Y", y), ("COMPASS_OFS_Z", z)):
+        store = ParamStore(path=params_path, upgrade=upgrade_v1)
+        for axis, gauss in zip("XYZ", fit.offset, strict=True):
+            name = f"COMPASS_OFS_{axis}"  # ArduCopter's, in mGauss
             store.add(PARAMS[name])
-            store.set(name, value)
+            store.set(name, gauss * 1000.0)
         print(f"quad-companion: saved to {params_path}")
     return 0
 

@@ -1,26 +1,27 @@
-"""Vehicle parameters over a `Link` (mavlink.io, services/parameter), and parameter files.
+"""Vehicle parameters over a `Link` (mavlink.io, services/parameter).
 
-List: PARAM_REQUEST_LIST, then every PARAM_VALUE (param_index of param_count); indices
-still missing after a quiet `param_timeout_s` are asked for one by one with
-PARAM_REQUEST_READ, at most `param_tries` rounds. Get: PARAM_REQUEST_READ by name,
-`param_tries` tries. Set: PARAM_SET with the parameter's own type, confirmed by the
-PARAM_VALUE the vehicle sends back, `param_tries` tries; a vehicle that answers with
-another value has refused. Integer parameters (MAV_PARAM_TYPE_INT*) travel in the encoding
-the vehicle declares in AUTOPILOT_VERSION (asked for once per link): ArduPilot's cast (the
-float of the integer, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST) or PX4's bytewise (the
-integer's bytes, ..._PARAM_ENCODE_BYTEWISE); a vehicle that declares neither, or does not
-answer, is taken to cast (ArduPilot's rule, and this companion's default).
+List: PARAM_REQUEST_LIST, then every PARAM_VALUE (param_index of param_count); indices still
+missing after a quiet `param_timeout_s` are asked for one by one with PARAM_REQUEST_READ, at
+most `param_tries` rounds. Get: PARAM_REQUEST_READ by name, `param_tries` tries (an unknown
+name is refused sooner: `PROBE_ROUNDS`). Set: PARAM_SET with the parameter's own type,
+confirmed by the PARAM_VALUE the vehicle sends back, `param_tries` tries; a vehicle that
+answers with another value has refused. Integer parameters (MAV_PARAM_TYPE_INT*) travel in
+the encoding the vehicle declares in AUTOPILOT_VERSION (asked for once per link):
+ArduPilot's cast (the float of the integer, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST) or
+PX4's bytewise (the integer's bytes, ..._PARAM_ENCODE_BYTEWISE); a vehicle that declares
+neither, or does not answer, is taken to cast (ArduPilot's rule, and this companion's
+default).
 
-Files: one `NAME VALUE` a line (MAVProxy's format; `NAME,VALUE` as Mission Planner
-writes is read too), `#` comments.
+Files (QGC `.params`, MAVProxy's `NAME VALUE`): `gcs/param_files.py`. Metadata (range,
+units, meaning) of the companion's parameters: `core/param_meta.py`, added to refusals.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import struct
 from dataclasses import dataclass
-from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -33,9 +34,14 @@ from core.mavlink import (
     param_to_wire,
 )
 from core.mission.formats.numbers import format_number
+from core.param_meta import lookup, metadata
 from gcs.link import Link
 
 _INTEGER_TYPES = PARAM_INTEGER_TYPES
+# An unknown name is not answered (ArduPilot's rule, and this companion's): after the first
+# silence each request goes with a read of index 0; when that is answered and the name is
+# not, PROBE_ROUNDS times, the name is refused at once instead of after every retry.
+PROBE_ROUNDS = 2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -122,17 +128,43 @@ def param_get(link: Link, name: str) -> ParamValue:
     encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
-    for _ in range(timing.param_tries):
+    answered = 0  # rounds in which the vehicle answered the probe but not the name
+    for attempt in range(timing.param_tries):
         link.mav.param_request_read_send(sysid, compid, name.encode("ascii"), -1)
-        msg = link.wait_for({"PARAM_VALUE"}, timing.param_timeout_s, lambda m: m.param_id == name)
-        if msg is not None:
+        if attempt:  # after one silence: does the vehicle answer parameter reads at all?
+            link.mav.param_request_read_send(sysid, compid, b"", 0)
+        probing = attempt > 0
+        msg = link.wait_for(
+            {"PARAM_VALUE"},
+            timing.param_timeout_s,
+            lambda m, probing=probing: m.param_id == name or (probing and m.param_index == 0),
+        )
+        if msg is not None and msg.param_id == name:
             return _param_value(msg, encoding)
+        if msg is not None:  # the probe's answer came, after the name's place in line
+            answered += 1
+            if answered == PROBE_ROUNDS:
+                raise VehicleRefused(
+                    f"no parameter {name!r}: the vehicle answers parameter reads but not "
+                    f"this name ({attempt + 1} requests){_did_you_mean(name)}"
+                )
     raise link.unanswered(
         VehicleRefused(
             f"no parameter {name!r}: no PARAM_VALUE after {timing.param_tries} requests of "
-            f"{timing.param_timeout_s:g} s"
+            f"{timing.param_timeout_s:g} s{_did_you_mean(name)}"
         )
     )
+
+
+def _did_you_mean(name: str) -> str:
+    close = difflib.get_close_matches(name.upper(), list(metadata()), n=3, cutoff=0.7)
+    return f" (did you mean {' or '.join(close)}?)" if close else ""
+
+
+def range_hint(name: str) -> str:
+    """' (range 50 .. 1500 cm/s)' for a parameter with metadata, else ''."""
+    meta = lookup(name)
+    return f" (range {meta.range_text()})" if meta is not None else ""
 
 
 def param_set(
@@ -144,7 +176,9 @@ def param_set(
         raise ValueError(f"parameter value must be finite, got {value!r}")
     current = current if current is not None else param_get(link, name)
     if current.param_type in _INTEGER_TYPES and not float(value).is_integer():
-        raise ValueError(f"{name} is an integer parameter; {value!r} is not an integer")
+        raise ValueError(
+            f"{name} is an integer parameter; {value!r} is not an integer{range_hint(name)}"
+        )
     encoding = vehicle_param_encoding(link)
     sysid, compid = link.target
     timing = link.timing
@@ -159,42 +193,13 @@ def param_set(
         if _as_float32(confirmed.value) != wanted:
             raise VehicleRefused(
                 f"{name}: asked for {format_number(value)}, the vehicle kept {confirmed.text}"
+                + range_hint(name)
             )
         return confirmed
     raise LinkTimeout(
         f"{name}: no PARAM_VALUE confirming the new value after {timing.param_tries} tries of "
         f"{timing.param_timeout_s:g} s"
     )
-
-
-def format_param_file(params: dict[str, ParamValue]) -> str:
-    return "".join(f"{p.name} {p.text}\n" for p in sorted(params.values(), key=lambda p: p.name))
-
-
-def read_param_file(path: str | Path) -> dict[str, float]:
-    """NAME VALUE (or NAME,VALUE) lines; ValueError naming the file and line."""
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(f"{path}: cannot read the parameter file: {error}") from None
-    values: dict[str, float] = {}
-    for line_number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        cells = line.replace(",", " ").split()
-        if len(cells) != 2:
-            raise ValueError(f"{path}:{line_number}: expected NAME VALUE, got {raw!r}")
-        name, value_text = cells
-        try:
-            check_name(name)
-            value = float(value_text)
-        except ValueError as error:
-            raise ValueError(f"{path}:{line_number}: {error}") from None
-        if not math.isfinite(value):
-            raise ValueError(f"{path}:{line_number}: value {value_text!r} is not finite")
-        values[name] = value
-    return values
 
 
 def load_params(link: Link, values: dict[str, float], *, progress=None) -> int:
