@@ -202,11 +202,16 @@ class ControlLoop:
             self.sonar_offset = float(np.mean(ranges)) if ranges else 0.0
             self.t_fly = veh.time_s
         if estimator is not None:
-            from companion.attitude import make_estimator
+            from dataclasses import fields
+
+            from companion.attitude import ESTIMATORS, make_estimator
             from companion.attitude.settings import CALIBRATED_BIAS_VAR
 
             # as the companion's start-up after a rest calibration (companion/estimation.py)
-            startup = {"initial_bias_var": CALIBRATED_BIAS_VAR} if estimator == "ekf" else {}
+            has_bias_var = "initial_bias_var" in {
+                f.name for f in fields(ESTIMATORS[estimator].Params)
+            }
+            startup = {"initial_bias_var": CALIBRATED_BIAS_VAR} if has_bias_var else {}
             self.est = make_estimator(
                 estimator,
                 declination_rad=math.radians(config.mag_field.declination_deg),

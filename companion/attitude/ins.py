@@ -112,9 +112,12 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
 
     def _update(self, gyro, accel, accel_norm, mag, dt, motor_input):
         self._since_vel_s += dt
-        if self.aided:
-            accel_norm = 0.0  # the tilt comes through the velocity (module docstring)
         return super()._update(gyro, accel, accel_norm, mag, dt, motor_input)
+
+    def _update_accel(self, q, b, cov, accel, dt, *, rest: bool, settled: bool):
+        if self.aided:  # the tilt comes through the velocity (module docstring)
+            return q, b, cov
+        return super()._update_accel(q, b, cov, accel, dt, rest=rest, settled=settled)
 
     def _propagate(self, a6, q, accel, dt):
         """The ekf's attitude and bias block, the velocity rows added (module docstring),
