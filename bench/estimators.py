@@ -188,9 +188,9 @@ def our_params(name: str, ds: Dataset) -> tuple[str, dict]:
     gyro variance as the gyro's R/Q, 6.3; for the EKF the calibrated bias variance) and
     the sample period for the static KF's design."""
     params = SETTINGS.changed(name)
-    if name in ("ekf", "kinematic_kf"):
+    if name in ("ekf", "ins", "kinematic_kf"):
         params["gyro_var_rad2_s2"] = ds.gyro_var
-    if name == "ekf":
+    if name in ("ekf", "ins"):
         params["initial_bias_var"] = CALIBRATED_BIAS_VAR
     if name == "static_kf":
         params["dt_s"] = ds.dt_s

@@ -34,14 +34,16 @@ from companion.attitude.kinematic_kf import KinematicKfParams
 from companion.attitude.static_kf import StaticKfParams
 
 # The default estimator of the companion, of quad-logs replay, quad-sitl and the
-# benchmarks: written here once (companion.attitude re-exports it). The EKF, measured:
-# the best attitude on the SITL default survey (docs/SITL.md: roll/pitch/yaw RMSE
-# 0.26/0.24/0.47 deg against cf1's 0.62/0.52/1.36), the only one of the five that learns
-# the gyro bias in flight (cf1 turns any residual bias b into an offset tau * b, 20 s
-# times b here) and that holds the heading through a magnetic disturbance, and on BROAD
-# 1.31 deg total against cf1's 39 (bench/estimators.py, both with these settings). With
-# it and the GPS-aided tilt, quad-sitl run's default survey: 0.17/0.29/0.23 deg.
-DEFAULT_ESTIMATOR = "ekf"
+# benchmarks: written here once (companion.attitude re-exports it). "ins", the EKF with
+# the velocity in its state (ins.py): without GPS it is the EKF, bit for bit in its
+# attitude (BROAD 1.31 deg total against VQF's 1.29; the real PX4 flight, which has no
+# GPS fix, 1.72 deg tilt), and with GPS its tilt comes through the velocity, where the
+# EKF's gravity reference needed the GPS acceleration differenced: on the real qdr
+# paths (degraded RTK GPS, bench/real_flights.py) 1.9 deg after alignment against the
+# EKF's 9-14; quad-sitl run's default survey 0.25/0.25/0.42 deg roll/pitch/yaw.
+# Measured 2026-12-16 (docs/COMPANION.md has the table). The EKF was the default before
+# (survey 0.17/0.29/0.23 deg), cf1 before it (0.62/0.52/1.36).
+DEFAULT_ESTIMATOR = "ins"
 
 # The EKF: one setting for flight and for an IMU moved by hand, where there were two
 # (the flight defaults and the "handheld" preset chosen on BROAD trial 10). What decides
