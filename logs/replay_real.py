@@ -314,7 +314,7 @@ def format_real(r: RealReplay) -> str:
         f"reference: {r.reference} ({r.reference_kind}); compared at {r.compared_samples} "
         f"reference times, {r.window}",
         f"tilt RMSE {num(r.tilt_rmse_deg, 'deg')} ({num(r.tilt_rmse_aligned_deg, 'deg')} "
-        "after a constant alignment); yaw RMSE {num(r.yaw_rmse_deg, 'deg')}, "
+        f"after a constant alignment); yaw RMSE {num(r.yaw_rmse_deg, 'deg')}, "
         f"{num(r.yaw_rmse_offset_removed_deg, 'deg')} without the constant offset "
         f"({num(r.yaw_offset_deg, 'deg')})",
         f"horizontal RMSE: filter {num(r.h_rmse_m, 'm')}, raw GPS {num(r.gps_h_rmse_m, 'm')}",
