@@ -18,7 +18,11 @@ metrics.json (``logs.review.flight_metrics``; NaN becomes null):
   cross-track RMSE and maximum (truth against the line from the previous item),
   waypoint error when reached;
 - ``mission_time_s``, ``failsafes`` (time, name, text), ``waypoints``, ``home``,
-  ``messages`` per topic, ``duration_s``, ``complete``.
+  ``messages`` per topic, ``duration_s``, ``complete``;
+- ``replay`` (an imported log, one with ``reference/attitude``): the companion's
+  estimation against the log's reference, the object ``quad-logs replay --json`` prints
+  (logs/reference.py), else null. Its figures (attitude, map, position error, ours
+  against the reference) come first on the page.
 """
 
 from __future__ import annotations
@@ -32,7 +36,9 @@ from pathlib import Path
 
 from logs.flight_log import FlightLog
 from logs.reader import read_log
-from logs.review import REVIEW_TOPICS, FlightReview, flight_metrics, review_flight
+from logs.reference import TOPICS as REFERENCE_TOPICS
+from logs.reference import ReferenceReview, compare_reference
+from logs.review import REVIEW_TOPICS, FlightReview, flight_metrics, json_safe, review_flight
 
 MAX_EVENT_ROWS = 1000
 
@@ -44,6 +50,7 @@ class ReportResult:
     figures: tuple[Path, ...]
     metrics: dict
     elapsed_s: float
+    reference: ReferenceReview | None = None  # ours against the reference (imported logs)
 
 
 def write_report(
@@ -62,27 +69,32 @@ def write_report(
     start = time.perf_counter()
     if progress is not None:
         progress.stage("reading")
-    log = read_log(path, topics=REVIEW_TOPICS, partial=partial,
+    topics = sorted({*REVIEW_TOPICS, *REFERENCE_TOPICS})
+    log = read_log(path, topics=topics, partial=partial,
                    progress=None if progress is None else progress.update)  # fmt: skip
     if not any(len(t) for name, t in log.topics.items() if name not in ("meta",)):
         from core.errors import EmptyLogError
 
         raise EmptyLogError(Path(path), "no telemetry to review (no quad/<vehicle>/... messages)")
     review = review_flight(log, mission=mission, mission_name=mission_name)
+    reference = compare_reference(log, review, progress=progress)
     metrics = flight_metrics(review)
+    metrics["replay"] = None if reference is None else json_safe(reference.replay)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     figures = _draw(review, out_dir, progress)
     metrics_path = out_dir / "metrics.json"
     metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
     html_path = out_dir / "report.html"
-    html_path.write_text(_html(log, review, metrics, _plots(review, progress)))
+    plots = _plots(review, reference, progress)
+    html_path.write_text(_html(log, review, metrics, plots, reference))
     return ReportResult(
         html_path=html_path,
         metrics_path=metrics_path,
         figures=tuple(p for _, _, p, _ in figures),
         metrics=metrics,
         elapsed_s=time.perf_counter() - start,
+        reference=reference,
     )
 
 
@@ -111,12 +123,16 @@ def _draw(review: FlightReview, out_dir: Path, progress) -> list[tuple[str, str,
     return drawn
 
 
-def _plots(review: FlightReview, progress) -> list[tuple[str, str, str]]:
-    """(name, title, HTML div) of every interactive figure the log has data for."""
+def _plots(review: FlightReview, reference: ReferenceReview | None,
+           progress) -> list[tuple[str, str, str]]:  # fmt: skip
+    """(name, title, HTML div) of every interactive figure the log has data for; ours
+    against the reference first (an imported log)."""
+    from logs import plots_reference
     from logs.plots import PLOTS
 
+    draws = [(n, t, lambda r, d=d: d(r, reference)) for n, t, d in plots_reference.PLOTS]
     out = []
-    for name, title, draw in PLOTS:
+    for name, title, draw in [*(draws if reference is not None else []), *PLOTS]:
         if progress is not None:
             progress.stage(f"plot {name}")
         fig = draw(review)
@@ -159,7 +175,40 @@ def _table(headers: list[str], rows: list[list]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _html(log: FlightLog, review: FlightReview, metrics: dict, plots) -> str:
+def _replay_rows(replay: dict) -> list[list]:
+    bias = ", ".join(f"{b:.3f}" for b in replay["gyro_bias_deg_s"])
+    return [
+        ["estimator (GPS profile)", f"{replay['estimator']} ({replay['gps_profile']})"],
+        ["reference", f"{replay['reference']} ({replay['reference_kind']})"],
+        ["compared", f"{replay['compared_samples']} reference times, {replay['window']}"],
+        ["tilt RMSE [deg]", replay["tilt_rmse_deg"]],
+        ["yaw RMSE [deg]", replay["yaw_rmse_deg"]],
+        ["yaw RMSE, constant offset removed [deg]", replay["yaw_rmse_offset_removed_deg"]],
+        ["constant yaw offset [deg]", replay["yaw_offset_deg"]],
+        ["GPS/INS filter horizontal RMSE [m]", replay["h_rmse_m"]],
+        ["raw GPS horizontal RMSE [m]", replay["gps_h_rmse_m"]],
+        ["diverged", "yes" if replay["diverged"] else "no"],
+        ["IMU samples", replay["imu_samples"]],
+        ["gyro calibration bias [deg/s]", bias],
+    ]
+
+
+def _reference_section(reference: ReferenceReview | None) -> list[str]:
+    if reference is None:
+        return []
+    esc = html.escape
+    parts = ["<h2>Ours against the reference</h2>",
+             "<p>The companion's estimation run over this log's sensors (its default "
+             "estimator and settings), compared with the log's reference: the numbers of "
+             "<code>quad-logs replay --json</code>; the figures below.</p>"]  # fmt: skip
+    if reference.replay is not None:
+        parts.append(_table(["", ""], _replay_rows(json_safe(reference.replay))))
+    parts += [f"<p>{esc(note)}.</p>" for note in reference.notes]
+    return parts
+
+
+def _html(log: FlightLog, review: FlightReview, metrics: dict, plots,
+          reference: ReferenceReview | None = None) -> str:  # fmt: skip
     from plotly.offline import get_plotlyjs
 
     esc = html.escape
@@ -217,6 +266,7 @@ def _html(log: FlightLog, review: FlightReview, metrics: dict, plots) -> str:
         "<p>Figures: " + " | ".join(f"<a href='#{n}'>{esc(t)}</a>" for n, t, _ in plots) + "</p>",
         "<h2>Software</h2>",
         _table(["record", "software version"], software_versions(log)),
+        *_reference_section(reference),
         "<h2>Metrics</h2>",
         _table(["metric", "value"], numbers),
         "<h2>Legs</h2>",

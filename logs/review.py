@@ -627,15 +627,15 @@ def flight_metrics(review: FlightReview, *, settle_s: float = ATTITUDE_SETTLE_S)
         {"seq": w.seq, "kind": w.kind, "ned_m": None if w.ned_m is None else list(w.ned_m)}
         for w in review.waypoints
     ]
-    return _json_safe(out)
+    return json_safe(out)
 
 
-def _json_safe(value):
+def json_safe(value):
     """NaN and infinity as None, numpy scalars as Python numbers."""
     if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):

@@ -138,6 +138,10 @@ def _report(args: argparse.Namespace) -> int:
     for key, label in (("kf_h_rmse_m", "GPS filter"), ("gps_h_rmse_m", "raw GPS")):
         if pos.get(key) is not None:
             print(f"{label} horizontal RMSE: {pos[key]:.3f} m")
+    if m.get("replay") is not None:  # an imported log: ours against its reference
+        from logs.replay_real import RealReplay, format_real
+
+        print(format_real(RealReplay(**m["replay"])))
     if m.get("mission_time_s") is not None:
         print(f"mission time: {m['mission_time_s']:.1f} s, {len(m['legs'])} legs")
     if m["failsafes"]:

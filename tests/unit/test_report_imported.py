@@ -1,0 +1,45 @@
+"""quad-logs report on an imported log (a DataFlash log written by tests/dataflash_writer.py):
+the companion's estimation against the log's reference, as quad-logs replay gives it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dataflash_writer import rest_then_turn_log
+from reference_checks import report_against_replay
+
+from core.geodesy import geodetic2ned
+from logs.cli import main
+from logs.replay_real import airborne
+
+
+def test_the_report_of_an_imported_log_shows_ours_against_the_reference(tmp_path, capsys):
+    facts = rest_then_turn_log(tmp_path / "flight.bin")
+    path = tmp_path / "flight.mcap"
+    assert main(["convert", str(tmp_path / "flight.bin"), str(path)]) == 0
+    capsys.readouterr()
+    result, numbers, log = report_against_replay(path, tmp_path / "report", capsys)
+    ref = result.reference
+    assert 'id="plot_reference_position_error"' in result.html_path.read_text()
+    # the reference drawn is ATT as logged: roll 1, pitch -2, yaw 30 deg throughout
+    assert ref.reference_euler_deg.values == pytest.approx(
+        np.tile([1.0, -2.0, 30.0], (len(ref.reference_euler_deg.t_s), 1)), abs=1e-9
+    )
+    assert len(ref.ours_euler_deg.t_s) > 0.5 * len(facts["imu"])
+    # the map is about home, the first fix; POS (the reference) is at the fixes' point
+    assert result.metrics["home"]["source"] == "sensors/gps"
+    pos_alt = float(np.float32(facts["alt"] + 0.2))  # POS Alt is a float32
+    n, e, d = geodetic2ned(facts["lat"], facts["lon"], pos_alt,
+                           facts["lat"], facts["lon"], facts["alt"])  # fmt: skip
+    assert ref.reference_track.ned_m == pytest.approx(
+        np.tile([n, e, d], (len(ref.reference_track), 1)), abs=1e-6
+    )
+    assert ref.gps_track is not None and ref.ours_track is not None
+    assert np.hypot(*ref.ours_track.ned_m[0, :2]) < 1.0  # the filter starts on the first fix
+    # the errors over time give replay's horizontal RMSEs over its window
+    assert ref.gps_h_error_m.values == pytest.approx(0.0, abs=1e-6)
+    h = ref.h_error_m
+    t_us = np.round(h.t_s * 1e6).astype(np.int64) + log.t0_us
+    inside, _ = airborne(log, t_us)
+    rmse = np.sqrt(np.mean(h.values[inside] ** 2))
+    assert rmse == pytest.approx(numbers["h_rmse_m"], rel=1e-6) and rmse > 1.0
