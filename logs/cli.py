@@ -1,8 +1,9 @@
 """``quad-logs``: record the Zenoh bus to MCAP flight logs, describe and recover them;
 review them (report, export, convert, replay, tune: logs/review_cli.py).
 
-Exit codes: 0 done; 1 a bad or unreadable log file, or a write failure (disk full);
-2 bad usage.
+Exit codes (README): 0 done; 1 an output that cannot be written (disk full, no
+permission); 2 bad input: a bad, truncated, empty or unreadable log file, a file of a
+kind it does not read, bad usage. Each error is one line naming the file, no traceback.
 """
 
 import argparse
@@ -24,16 +25,16 @@ from logs.info import format_info, info_dict, read_info
 from logs.recorder import Recorder, RecorderConfig
 from logs.recover import recover
 
-EXIT_OK, EXIT_BAD_FILE, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_OUT = Path("flight_logs")
 
 
 class _Parser(argparse.ArgumentParser):
-    """Usage errors as one line and exit 2."""
+    """Usage errors as one line and exit 2 (bad input)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
         print(f"{self.prog}: error: {message}", file=sys.stderr)
-        sys.exit(EXIT_USAGE)
+        sys.exit(EXIT_BAD_INPUT)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -139,14 +140,14 @@ def _record(args: argparse.Namespace) -> int:
         session = bus.open_session(connect=connect, listen=args.listen, mode=args.mode)
     except zenoh.ZError as error:  # a client whose router is not up
         print(f"quad-logs: cannot open the Zenoh session: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_BAD_INPUT
     try:
         recorder = Recorder(session=session, config=config)
         try:
             key_expr = recorder.start()
         except OSError as error:
             print(f"quad-logs: cannot create {config.out_dir}: {error.strerror}", file=sys.stderr)
-            return EXIT_BAD_FILE
+            return EXIT_WRITE_FAILED
         print(f"recording {key_expr} -> {config.out_dir}", flush=True)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         try:
@@ -157,7 +158,7 @@ def _record(args: argparse.Namespace) -> int:
             print(f"quad-logs: {error.strerror}; recording stopped", file=sys.stderr)
             with contextlib.suppress(OSError):  # the same full disk: reported once above
                 recorder.close()
-            return EXIT_BAD_FILE
+            return EXIT_WRITE_FAILED
     finally:
         session.close()
     for flight in summary.files:
@@ -189,13 +190,13 @@ def _live(args: argparse.Namespace) -> int:
         session = bus.open_session(connect=connect, listen=args.listen, mode=args.mode)
     except zenoh.ZError as error:
         print(f"quad-logs: cannot open the Zenoh session: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_BAD_INPUT
     try:
         forwarded = serve(session, vehicle_id=args.vehicle, host=args.host, port=args.port,
                           stop=stop.is_set, out=lambda line: print(line, flush=True))  # fmt: skip
     except RuntimeError as error:  # the port is taken
         print(f"quad-logs: cannot start the WebSocket server: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_BAD_INPUT
     finally:
         session.close()
     print(f"forwarded {forwarded} messages", flush=True)
@@ -209,7 +210,7 @@ def _router(args: argparse.Namespace) -> int:
         serve(listen=args.listen, connect=args.connect, out=lambda line: print(line, flush=True))
     except zenoh.ZError as error:  # a port taken, an address not ours
         print(f"quad-logs: cannot start the router: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_BAD_INPUT
     return EXIT_OK
 
 
@@ -230,15 +231,15 @@ def main(argv: list[str] | None = None) -> int:
     command = commands[args.command]
     try:
         return command(args)
-    except LogFileError as error:
+    except LogFileError as error:  # core/errors.py: bad input
         print(f"quad-logs: {error}", file=sys.stderr)
-        return EXIT_BAD_FILE
+        return EXIT_BAD_INPUT
     except StorageError as error:
         print(f"quad-logs: {error.strerror}", file=sys.stderr)
-        return EXIT_BAD_FILE
+        return EXIT_WRITE_FAILED
     except ValueError as error:
         print(f"quad-logs: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -1,10 +1,11 @@
 """The review half of ``quad-logs``: report, export, convert, replay, tune.
 
 ``add_commands(subparsers)`` declares them on the ``quad-logs`` parser (logs/cli.py) and
-``COMMANDS`` maps each name to its handler. Exit codes are quad-logs' own: 0 done; 1 a
-bad, truncated or empty log file, or an output that cannot be written; 2 bad usage (an
-unknown topic, estimator or parameter, a bad mission file). Long steps show a progress
-bar on standard error when they take more than a second (on a terminal).
+``COMMANDS`` maps each name to its handler. Exit codes as logs/cli.py's: 0 done; 1 an
+output that cannot be written; 2 bad input: a bad, truncated or empty log file, a file
+of a kind convert does not read, a log without an IMU, a dataset folder missing a CSV,
+bad usage (an unknown topic, estimator or parameter, a bad mission file). Long steps
+show a progress bar on standard error when they take more than a second (on a terminal).
 """
 
 from __future__ import annotations

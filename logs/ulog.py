@@ -61,6 +61,8 @@ _MESSAGE_HEAD = struct.Struct("<HB")
 def ulog_cut(path: Path) -> tuple[int, int] | None:
     """(bytes readable, file size) if the file ends inside a message, else None."""
     data = Path(path).read_bytes()
+    if len(data) < _HEADER_BYTES:  # inside the header: nothing reads
+        return 0, len(data)
     at = _HEADER_BYTES
     while at + 3 <= len(data):
         size, _ = _MESSAGE_HEAD.unpack_from(data, at)
@@ -261,8 +263,9 @@ def import_ulog(source: Path, writer, *, partial: bool = False, progress=None) -
 
     cut = ulog_cut(source)
     if cut is not None and not partial:
-        raise TruncatedLogError(source, f"truncated ULog: it ends inside a message at byte "
-                                f"{cut[0]} of {cut[1]}; --partial converts what reads")  # fmt: skip
+        where = f"a message at byte {cut[0]} of {cut[1]}" if cut[0] else "its 16-byte header"
+        raise TruncatedLogError(source, f"truncated ULog: it ends inside {where}; --partial "
+                                "converts what reads")  # fmt: skip
     try:
         ulog = ULog(str(source))
     except Exception as error:  # pyulog raises assorted errors on a damaged header

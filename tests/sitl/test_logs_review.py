@@ -337,13 +337,13 @@ def test_bad_files_get_one_line_and_a_nonzero_exit(known, tmp_path, capsys):
     no_messages = tmp_path / "nothing.mcap"
     FlightFile(path=no_messages, vehicle_id="x").close()
     cases = [
-        (["report", text], 1, "not an MCAP file"),
-        (["report", empty], 1, "empty"),
-        (["report", cut], 1, "truncated"),
-        (["report", no_messages], 1, "no messages"),
+        (["report", text], 2, "not an MCAP file"),
+        (["report", empty], 2, "empty"),
+        (["report", cut], 2, "truncated"),
+        (["report", no_messages], 2, "no messages"),
         (["export", known[0], "--topic", "sensors/nope"], 2, "no topic 'sensors/nope'"),
         (["replay", known[0], "--estimator", "cf1"], 2, "no topic 'sensors/imu'"),
-        (["convert", text, tmp_path / "x.mcap"], 1, "not a log this tool reads"),
+        (["convert", text, tmp_path / "x.mcap"], 2, "not a log this tool reads"),
         (["report", known[0], "--mission", text], 2, "notes.txt"),
     ]
     for args, expected_code, words in cases:
@@ -372,7 +372,7 @@ def test_the_command_line_prints_no_traceback_for_a_file_that_is_not_a_log(tmp_p
     done = subprocess.run(python_module("logs.cli", "report", str(bad), "--out",
                                         str(tmp_path / "r")), cwd=REPO, capture_output=True,
                           text=True, timeout=60)  # fmt: skip
-    assert done.returncode == 1
+    assert done.returncode == 2
     assert "Traceback" not in done.stderr and "truncated" in done.stderr
 
 

@@ -317,13 +317,13 @@ def test_bad_inputs_get_one_line_and_a_nonzero_exit(tmp_path, recorded):
     }
     for path, reason in cases.items():
         done = _quad_logs("info", str(path))
-        assert done.returncode == 1, (path, done.stderr)
+        assert done.returncode == 2, (path, done.stderr)  # bad input
         assert "Traceback" not in done.stderr
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and reason in lines[0], (path, done.stderr)
     assert _quad_logs("info").returncode == 2
     done = _quad_logs("recover", str(not_mcap))
-    assert done.returncode == 1 and "Traceback" not in done.stderr
+    assert done.returncode == 2 and "Traceback" not in done.stderr
 
 
 def test_kill_9_loses_at_most_about_the_last_second_and_recover_completes_the_file(spawn, tmp_path):
@@ -351,7 +351,7 @@ def test_kill_9_loses_at_most_about_the_last_second_and_recover_completes_the_fi
     assert kill_ns - last_log_ns < 1.5e9, (kill_ns - last_log_ns) / 1e9
 
     done = _quad_logs("info", str(path))
-    assert done.returncode == 1 and "recover" in done.stderr
+    assert done.returncode == 2 and "recover" in done.stderr
     done = _quad_logs("recover", str(path))
     assert done.returncode == 0, done.stderr
     recovered = path.with_name(f"{path.stem}.recovered.mcap")

@@ -4,6 +4,7 @@ a tlog with IMU messages, a EuRoC folder; and the bad inputs, each."""
 from __future__ import annotations
 
 import math
+import struct
 import subprocess
 import sys
 
@@ -179,7 +180,17 @@ def _one_line(err: str) -> str:
     return lines[0]
 
 
-def test_bad_inputs_get_one_line_exit_1_and_leave_no_output(tmp_path, capsys):
+def _ulog_without_imu() -> bytes:
+    """A valid ULog (header, flag bits, one info message) that logged no topic."""
+    data = b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 1000)  # magic, version 1, start
+    flags = bytes(40)  # compat[8], incompat[8], appended offsets 3 x uint64
+    data += struct.pack("<HB", len(flags), ord("B")) + flags
+    key = b"char[7] sys_name"
+    body = bytes([len(key)]) + key + b"PX4_SIM"
+    return data + struct.pack("<HB", len(body), ord("I")) + body
+
+
+def test_bad_inputs_get_one_line_exit_2_and_leave_no_output(tmp_path, capsys):
     good = tmp_path / "good.bin"
     rest_then_turn_log(good)
     data = good.read_bytes()
@@ -194,7 +205,20 @@ def test_bad_inputs_get_one_line_exit_1_and_leave_no_output(tmp_path, capsys):
     (folder / "IMU_1.csv").write_text("time,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z\n0,0,0,9.8,0,0,0\n")
     euroc = tmp_path / "V1_01"
     _euroc(euroc, with_gt=False)
+    no_imu_csv = tmp_path / "path_4"
+    no_imu_csv.mkdir()
+    (no_imu_csv / "GT.csv").write_text("time,North\n0,0\n")
+    ulog_no_imu = tmp_path / "no_imu.ulg"
+    ulog_no_imu.write_bytes(_ulog_without_imu())
+    cut_ulog = tmp_path / "cut.ulg"
+    cut_ulog.write_bytes(_ulog_without_imu() + struct.pack("<HB", 100, ord("I")) + b"abc")
+    header_only = tmp_path / "header.ulg"
+    header_only.write_bytes(b"ULog\x01\x12\x35\x01")
     cases = [
+        (cut_ulog, "truncated ULog: it ends inside a message"),
+        (header_only, "truncated ULog: it ends inside its 16-byte header"),
+        (ulog_no_imu, "no IMU samples (no sensor_combined)"),
+        (no_imu_csv, "IMU_1.csv: missing"),
         (cut, "truncated DataFlash log"),
         (no_imu, "no IMU samples"),
         (other, "not a log this tool reads"),
@@ -206,7 +230,7 @@ def test_bad_inputs_get_one_line_exit_1_and_leave_no_output(tmp_path, capsys):
         out = tmp_path / f"{source.name}.mcap"
         code, _, err = _run(["convert", source, out], capsys)
         line = _one_line(err)
-        assert code == 1 and words in line and source.name in line, (source, err)
+        assert code == 2 and words in line and source.name in line, (source, err)
         assert not out.exists() and not list(tmp_path.glob(".*.part")), source
 
 

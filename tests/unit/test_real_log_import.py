@@ -109,7 +109,7 @@ def test_a_truncated_ulog_is_refused_and_converted_with_partial(tmp_path, capsys
     cut = tmp_path / "cut.ulg"
     cut.write_bytes(data[: len(data) // 3])
     out = tmp_path / "cut.mcap"
-    assert main(["convert", str(cut), str(out)]) == 1
+    assert main(["convert", str(cut), str(out)]) == 2  # bad input
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cut.ulg: truncated ULog" in err[0] and not out.exists()
     assert main(["convert", str(cut), str(out), "--partial"]) == 0
