@@ -32,7 +32,14 @@ def _partial(parser: argparse.ArgumentParser) -> None:
 
 def add_commands(sub) -> None:
     """Declare report, export, convert, replay and tune on ``sub`` (add_subparsers())."""
-    report = sub.add_parser("report", help="HTML report with figures, and metrics.json")
+    report = sub.add_parser(
+        "report",
+        help="HTML report with figures, and metrics.json",
+        description="Write DIR/report.html (interactive figures, opens offline), PNG figures "
+        "and DIR/metrics.json. On a log that quad-logs convert imported, the page opens with "
+        "the companion's estimation against the log's reference (attitude, map, position "
+        "error; the numbers of quad-logs replay --json).",
+    )
     report.add_argument("file", type=Path)
     report.add_argument("--out", type=Path, metavar="DIR", help="default <stem>_report/")
     report.add_argument("--mission", type=Path, metavar="FILE",

@@ -43,3 +43,30 @@ def test_the_report_of_an_imported_log_shows_ours_against_the_reference(tmp_path
     inside, _ = airborne(log, t_us)
     rmse = np.sqrt(np.mean(h.values[inside] ** 2))
     assert rmse == pytest.approx(numbers["h_rmse_m"], rel=1e-6) and rmse > 1.0
+
+
+def test_an_imported_log_without_an_imu_shows_its_reference_and_says_why_not_ours(tmp_path):
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from logs.report import write_report
+    from logs.tlog import write_tlog
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    t0_us, boot0_us = 1_700_000_000_000_000, 5_000_000
+    frames = []
+    for k in range(50):  # ATTITUDE_QUATERNION at 10 Hz, level; the vehicle's HEARTBEAT
+        boot_us = boot0_us + k * 100_000
+        if k % 10 == 0:
+            beat = mavlink.MAVLink_heartbeat_message(2, 3, 1, 0, 4, 3)
+            frames.append((t0_us + boot_us, beat.pack(mav)))
+        q = mavlink.MAVLink_attitude_quaternion_message(boot_us // 1000, 1.0, 0, 0, 0, 0, 0, 0)
+        frames.append((t0_us + boot_us, q.pack(mav)))
+    write_tlog(tmp_path / "att.tlog", frames)
+    assert main(["convert", str(tmp_path / "att.tlog"), str(tmp_path / "att.mcap")]) == 0
+    result = write_report(tmp_path / "att.mcap", tmp_path / "report")
+    ref = result.reference
+    assert result.metrics["replay"] is None and ref.ours_euler_deg is None
+    assert ref.reference_euler_deg.values == pytest.approx(np.zeros((50, 3)), abs=1e-9)
+    assert any("no sensors/imu" in note for note in ref.notes)
+    page = result.html_path.read_text()
+    assert 'id="plot_reference_attitude"' in page and "no sensors/imu" in page
