@@ -22,6 +22,7 @@ trace to itself, so the estimation runs twice: once for each).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +75,9 @@ def euler_deg(quat_wxyz) -> np.ndarray:
     out = np.full((len(q), 3), np.nan)
     ok = np.isfinite(q).all(axis=1) & (np.linalg.norm(q, axis=1) > 0)
     if ok.any():
-        out[ok] = _rotations(q[ok]).as_euler("ZYX", degrees=True)[:, ::-1]
+        with warnings.catch_warnings():  # at +-90 deg pitch roll and yaw are one angle
+            warnings.simplefilter("ignore", UserWarning)
+            out[ok] = _rotations(q[ok]).as_euler("ZYX", degrees=True)[:, ::-1]
     return out
 
 
@@ -149,7 +152,8 @@ def compare_reference(
 def _positions(log: FlightLog, review: FlightReview, trace, notes: list[str]):
     pos = log.topic("reference/position") if log.has("reference/position") else None
     ref_lla = None if pos is None else _geodetic(pos)
-    anchor, frame = review.home, f"metres about home ({review.home_source})"
+    where = {"sensors/gps": "the first 3-D GPS fix"}.get(review.home_source, review.home_source)
+    anchor, frame = review.home, f"metres about home ({where})"
     if anchor is None and ref_lla is not None:
         first = ref_lla[np.isfinite(ref_lla).all(axis=1)][0]
         anchor, frame = tuple(float(v) for v in first), "metres about the reference's first point"
