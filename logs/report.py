@@ -182,6 +182,7 @@ def _replay_rows(replay: dict) -> list[list]:
         ["reference", f"{replay['reference']} ({replay['reference_kind']})"],
         ["compared", f"{replay['compared_samples']} reference times, {replay['window']}"],
         ["tilt RMSE [deg]", replay["tilt_rmse_deg"]],
+        ["tilt RMSE after a constant alignment [deg]", replay.get("tilt_rmse_aligned_deg")],
         ["yaw RMSE [deg]", replay["yaw_rmse_deg"]],
         ["yaw RMSE, constant offset removed [deg]", replay["yaw_rmse_offset_removed_deg"]],
         ["constant yaw offset [deg]", replay["yaw_offset_deg"]],

@@ -55,4 +55,17 @@ def report_against_replay(path, out_dir, capsys):
     assert np.sqrt(np.mean(without**2)) == pytest.approx(
         numbers["yaw_rmse_offset_removed_deg"], rel=1e-9
     )
+    if numbers["h_rmse_m"] is not None:  # the filter and raw GPS over replay's window
+        h = ref.h_error_m
+        h_us = np.round(h.t_s * 1e6).astype(np.int64) + log.t0_us
+        inside, _ = airborne(log, h_us)
+        assert np.sqrt(np.mean(h.values[inside] ** 2)) == pytest.approx(
+            numbers["h_rmse_m"], rel=1e-6
+        )
+        first, last = h.t_s[inside][[0, -1]]
+        g = ref.gps_h_error_m
+        within = (g.t_s >= first) & (g.t_s <= last)
+        assert np.sqrt(np.mean(g.values[within] ** 2)) == pytest.approx(
+            numbers["gps_h_rmse_m"], rel=1e-6, abs=1e-6
+        )
     return result, numbers, log

@@ -42,5 +42,9 @@ def test_the_report_of_a_qdr_path_shows_ours_against_djis_attitude(tmp_path, cap
     result, numbers, _ = report_against_replay(path, tmp_path / "report", capsys)
     ref = result.reference
     assert numbers["reference_kind"] == "ground truth"
-    assert "own NED frame" in ref.frame and ref.reference_track is not None  # RTK N/E
-    assert ref.gps_track is None and ref.h_error_m is None  # the dataset has no GPS
+    # the importer writes the RTK track degraded to a GPS, and the RTK track itself
+    # as the geodetic reference: all three tracks on one map, and both errors
+    assert ref.frame == "metres about home (the first 3-D GPS fix)"
+    assert all(t is not None for t in (ref.reference_track, ref.ours_track, ref.gps_track))
+    assert ref.h_error_m is not None and 0.0 < numbers["gps_h_rmse_m"] < 5.0
+    assert 'id="plot_reference_position_error"' in result.html_path.read_text()

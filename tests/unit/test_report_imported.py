@@ -10,7 +10,6 @@ from reference_checks import report_against_replay
 
 from core.geodesy import geodetic2ned
 from logs.cli import main
-from logs.replay_real import airborne
 
 
 def test_the_report_of_an_imported_log_shows_ours_against_the_reference(tmp_path, capsys):
@@ -36,13 +35,10 @@ def test_the_report_of_an_imported_log_shows_ours_against_the_reference(tmp_path
     )
     assert ref.gps_track is not None and ref.ours_track is not None
     assert np.hypot(*ref.ours_track.ned_m[0, :2]) < 1.0  # the filter starts on the first fix
-    # the errors over time give replay's horizontal RMSEs over its window
+    # raw GPS is on the reference; the filter drifts (report_against_replay checked
+    # both series against replay's RMSEs over its window)
     assert ref.gps_h_error_m.values == pytest.approx(0.0, abs=1e-6)
-    h = ref.h_error_m
-    t_us = np.round(h.t_s * 1e6).astype(np.int64) + log.t0_us
-    inside, _ = airborne(log, t_us)
-    rmse = np.sqrt(np.mean(h.values[inside] ** 2))
-    assert rmse == pytest.approx(numbers["h_rmse_m"], rel=1e-6) and rmse > 1.0
+    assert numbers["h_rmse_m"] > 1.0
 
 
 def test_an_imported_log_without_an_imu_shows_its_reference_and_says_why_not_ours(tmp_path):
