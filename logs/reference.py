@@ -7,17 +7,18 @@ series is ``replay_real.run_estimation``'s trace of the same run (replay_real ke
 trace to itself, so the estimation runs twice: once for each).
 
 - Attitude: our roll, pitch, yaw (ZYX Euler angles of the estimator's quaternion, FRD ->
-  NED) and the reference's ``euler_deg``; the errors at the reference's times, ours the
-  last estimate at or before each (as replay_real compares): tilt, the angle between
-  the two body z axes, and yaw wrapped to (-180, 180].
+  NED) and the reference's ``euler_deg``; the errors at the reference's times while
+  ours runs, ours the last estimate at or before each (as replay_real compares): tilt,
+  the angle between the two body z axes, and yaw wrapped to (-180, 180].
 - Map (metres, north up) about one anchor: the review's home (for an imported log the
   first 3-D GPS fix), else the reference's first geodetic point. Our GPS/INS filter
   (NED about its own origin) and the reference's geodetic positions are moved onto it
   through ``core.geodesy``; a reference with only a local NED position (no geodetic
   one) is drawn in its own frame when nothing geodetic is, else left out (said so).
-- Position error over time: our filter against the reference at the reference's times,
-  raw 3-D fixes against the reference interpolated at the fix times (both horizontal,
-  as ``h_rmse_m`` and ``gps_h_rmse_m``); only where both are in one geodetic frame.
+- Position error over time: our filter against the reference at the reference's times
+  while the filter runs, raw 3-D fixes against the reference interpolated at the fix
+  times (both horizontal, as ``h_rmse_m`` and ``gps_h_rmse_m``); only where both are in
+  one geodetic frame.
 """
 
 from __future__ import annotations
@@ -82,9 +83,11 @@ def euler_deg(quat_wxyz) -> np.ndarray:
 
 
 def _attitude_errors(log, trace, ref):
-    """(tilt, yaw error) at the reference's times after our first estimate."""
+    """(tilt, yaw error) at the reference's times from our first estimate to our last
+    (after it ours would stand still while the reference moves on)."""
     ref_q = np.asarray(ref["quat_wxyz"], dtype=float)
-    keep = np.isfinite(ref_q).all(axis=1) & (ref.time_us >= trace.t_us[0])
+    keep = np.isfinite(ref_q).all(axis=1)
+    keep &= (ref.time_us >= trace.t_us[0]) & (ref.time_us <= trace.t_us[-1])
     i = np.searchsorted(trace.t_us, ref.time_us[keep], side="right") - 1
     ours, theirs = trace.quat_wxyz[i], ref_q[keep]
     finite = np.isfinite(ours).all(axis=1)
@@ -179,7 +182,7 @@ def _positions(log: FlightLog, review: FlightReview, trace, notes: list[str]):
     h_err = gps_err = None
     if reference is not None and "own NED" not in frame:
         if ours is not None:
-            keep = reference.t_s >= ours.t_s[0]
+            keep = (reference.t_s >= ours.t_s[0]) & (reference.t_s <= ours.t_s[-1])
             t = reference.t_s[keep]
             i = np.searchsorted(ours.t_s, t, side="right") - 1
             h_err = Series(t, np.hypot(*(ours.ned_m[i, :2] - reference.ned_m[keep, :2]).T))
