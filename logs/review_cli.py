@@ -1,10 +1,11 @@
 """The review half of ``quad-logs``: report, export, convert, replay, tune.
 
 ``add_commands(subparsers)`` declares them on the ``quad-logs`` parser (logs/cli.py) and
-``COMMANDS`` maps each name to its handler. Exit codes are quad-logs' own: 0 done; 1 a
-bad, truncated or empty log file, or an output that cannot be written; 2 bad usage (an
-unknown topic, estimator or parameter, a bad mission file). Long steps show a progress
-bar on standard error when they take more than a second (on a terminal).
+``COMMANDS`` maps each name to its handler. Exit codes as logs/cli.py's: 0 done; 1 an
+output that cannot be written; 2 bad input: a bad, truncated or empty log file, a file
+of a kind convert does not read, a log without an IMU, a dataset folder missing a CSV,
+bad usage (an unknown topic, estimator or parameter, a bad mission file). Long steps
+show a progress bar on standard error when they take more than a second (on a terminal).
 """
 
 from __future__ import annotations
@@ -31,7 +32,14 @@ def _partial(parser: argparse.ArgumentParser) -> None:
 
 def add_commands(sub) -> None:
     """Declare report, export, convert, replay and tune on ``sub`` (add_subparsers())."""
-    report = sub.add_parser("report", help="HTML report with figures, and metrics.json")
+    report = sub.add_parser(
+        "report",
+        help="HTML report with figures, and metrics.json",
+        description="Write DIR/report.html (interactive figures, opens offline), PNG figures "
+        "and DIR/metrics.json. On a log that quad-logs convert imported, the page opens with "
+        "the companion's estimation against the log's reference (attitude, map, position "
+        "error; the numbers of quad-logs replay --json).",
+    )
     report.add_argument("file", type=Path)
     report.add_argument("--out", type=Path, metavar="DIR", help="default <stem>_report/")
     report.add_argument("--mission", type=Path, metavar="FILE",
@@ -138,6 +146,10 @@ def _report(args: argparse.Namespace) -> int:
     for key, label in (("kf_h_rmse_m", "GPS filter"), ("gps_h_rmse_m", "raw GPS")):
         if pos.get(key) is not None:
             print(f"{label} horizontal RMSE: {pos[key]:.3f} m")
+    if m.get("replay") is not None:  # an imported log: ours against its reference
+        from logs.replay_real import RealReplay, format_real
+
+        print(format_real(RealReplay(**m["replay"])))
     if m.get("mission_time_s") is not None:
         print(f"mission time: {m['mission_time_s']:.1f} s, {len(m['legs'])} legs")
     if m["failsafes"]:
