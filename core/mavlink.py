@@ -240,57 +240,26 @@ def home_to_wire(home: Home | None) -> WireItem:
     )
 
 
-def wire_from_message(msg) -> WireItem:
-    """A WireItem from a received MISSION_ITEM_INT, or MISSION_ITEM (float degrees)."""
-    if msg.get_type() == "MISSION_ITEM":
-        x, y = deg_to_e7(msg.x), deg_to_e7(msg.y)
-    else:
-        x, y = msg.x, msg.y
-    return WireItem(
-        seq=msg.seq,
-        frame=msg.frame,
-        command=msg.command,
-        current=msg.current,
-        autocontinue=msg.autocontinue,
-        param1=msg.param1,
-        param2=msg.param2,
-        param3=msg.param3,
-        param4=msg.param4,
-        x=x,
-        y=y,
-        z=msg.z,
-    )
-
-
-def home_from_wire(wire: WireItem) -> Home | None:
-    if wire.x == 0 and wire.y == 0:
+def home_from_message(msg) -> Home | None:
+    """Home from a received seq 0 (ArduPilot's convention); None for zeros (unknown home)."""
+    fields = item_fields(msg)
+    if fields["lat_deg"] == 0 and fields["lon_deg"] == 0:
         return None
     try:
-        return Home(lat_deg=e7_to_deg(wire.x), lon_deg=e7_to_deg(wire.y), alt_m=wire.z)
+        return Home(lat_deg=fields["lat_deg"], lon_deg=fields["lon_deg"], alt_m=fields["alt_m"])
     except MissionFileError as error:
         raise MissionFileError(error.reason, path="<vehicle>", field=error.field) from None
 
 
-def item_from_wire(wire: WireItem, *, seq: int) -> MissionItem:
-    """A MissionItem numbered `seq` from a downloaded item (MissionFileError if unusable)."""
+def item_from_message(msg, *, seq: int) -> MissionItem:
+    """A MissionItem numbered `seq` from a received MISSION_ITEM_INT or MISSION_ITEM
+    (decoded by `item_fields`, as the vehicle decodes an upload; MissionFileError naming the
+    wire item if unusable)."""
     try:
-        return MissionItem(
-            seq=seq,
-            frame=wire.frame,
-            command=wire.command,
-            param1=wire.param1,
-            param2=wire.param2,
-            param3=wire.param3,
-            param4=wire.param4,
-            lat_deg=e7_to_deg(wire.x),
-            lon_deg=e7_to_deg(wire.y),
-            alt_m=wire.z,
-            autocontinue=bool(wire.autocontinue),
-            current=bool(wire.current),
-        )
+        return MissionItem(**{**item_fields(msg), "seq": seq})
     except MissionFileError as error:
         raise MissionFileError(
-            f"vehicle item {wire.seq}: {error.reason}", path="<vehicle>", field=error.field
+            f"vehicle item {msg.seq}: {error.reason}", path="<vehicle>", field=error.field
         ) from None
 
 

@@ -28,12 +28,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from core.errors import LinkTimeout, VehicleRefused
 from core.mavlink import (
     WireItem,
-    e7_to_deg,
-    home_from_wire,
+    home_from_message,
     home_to_wire,
-    item_from_wire,
+    item_fields,
+    item_from_message,
     item_to_wire,
-    wire_from_message,
 )
 from core.mission.fence import (
     GeoItem,
@@ -64,12 +63,13 @@ def wire_items(mission: Mission, *, home_item: bool) -> list[WireItem]:
     return [item_to_wire(item, seq=item.seq - 1) for item in mission.items]
 
 
-def mission_from_wire(items: list[WireItem], *, home_item: bool) -> Mission:
+def mission_from_messages(messages: list, *, home_item: bool) -> Mission:
+    """The Mission of downloaded MISSION_ITEM(_INT)s, in wire order."""
     home = None
-    if home_item and items:
-        home = home_from_wire(items[0])
-        items = items[1:]
-    flown = tuple(item_from_wire(wire, seq=k + 1) for k, wire in enumerate(items))
+    if home_item and messages:
+        home = home_from_message(messages[0])
+        messages = messages[1:]
+    flown = tuple(item_from_message(msg, seq=k + 1) for k, msg in enumerate(messages))
     return Mission(items=flown, home=home)
 
 
@@ -221,7 +221,7 @@ def download_mission(link: Link, *, progress=None, fence_and_rally: bool = False
     `fence_and_rally` its geofence and rally points. `progress(received, total)` after
     each mission item."""
     items = _download(link, MISSION_TYPE, progress=progress)
-    mission = mission_from_wire(items, home_item=sends_home_item(link))
+    mission = mission_from_messages(items, home_item=sends_home_item(link))
     if not fence_and_rally:
         return mission
     fence, rally = (
@@ -232,22 +232,24 @@ def download_mission(link: Link, *, progress=None, fence_and_rally: bool = False
                    rally=rally_from_items(rally))  # fmt: skip
 
 
-def _geo_item(wire: WireItem, mission_type: int) -> GeoItem:
+def _geo_item(msg, mission_type: int) -> GeoItem:
+    """A downloaded fence or rally item, decoded as a mission item is (`item_fields`)."""
+    fields = item_fields(msg)
     try:
-        return GeoItem(seq=wire.seq, frame=wire.frame, command=wire.command,
-                       mission_type=mission_type, param1=wire.param1, param2=wire.param2,
-                       param3=wire.param3, param4=wire.param4, lat_deg=e7_to_deg(wire.x),
-                       lon_deg=e7_to_deg(wire.y), alt_m=wire.z)  # fmt: skip
+        return GeoItem(seq=fields["seq"], frame=fields["frame"], command=fields["command"],
+                       mission_type=mission_type, param1=fields["param1"],
+                       param2=fields["param2"], param3=fields["param3"],
+                       param4=fields["param4"], lat_deg=fields["lat_deg"],
+                       lon_deg=fields["lon_deg"], alt_m=fields["alt_m"])  # fmt: skip
     except ValueError as error:
         raise VehicleRefused(
-            f"{TYPE_NAMES[mission_type]} download: vehicle item {wire.seq}: {error}"
+            f"{TYPE_NAMES[mission_type]} download: vehicle item {msg.seq}: {error}"
         ) from None
 
 
-def _download(
-    link: Link, mission_type: int, *, progress=None, missing_ok: bool = False
-) -> list[WireItem]:
-    """One list of one mission type; [] when `missing_ok` and the vehicle has no such type."""
+def _download(link: Link, mission_type: int, *, progress=None, missing_ok: bool = False) -> list:
+    """The MISSION_ITEM(_INT)s of one mission type, in order; [] when `missing_ok` and the
+    vehicle has no such type."""
     sysid, compid = link.target
     timing = link.timing
     what = f"{TYPE_NAMES[mission_type]} download"
@@ -266,7 +268,7 @@ def _download(
         if missing_ok and "UNSUPPORTED" in str(refused):
             return []
         raise
-    items: list[WireItem] = []
+    items: list = []
     for seq in range(count_msg.count):
         msg = _request_with_retries(
             link,
@@ -280,7 +282,7 @@ def _download(
             what=f"{what} (item {seq})",
             mission_type=mission_type,
         )
-        items.append(wire_from_message(msg))
+        items.append(msg)
         if progress is not None:
             progress(len(items), count_msg.count)
     link.mav.mission_ack_send(sysid, compid, mavlink2.MAV_MISSION_ACCEPTED, mission_type)
