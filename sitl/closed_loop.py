@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.attitude.settings import DEFAULT_ESTIMATOR
 from companion.autopilot import FlightAutopilot
 from companion.control import FlightController
 from companion.pipeline import Pipeline, PipelineConfig
@@ -58,9 +59,11 @@ def convert(s) -> tuple[ImuSample, GpsReading | None, SonarReading | None]:
 
 # ------------------------------------------------------------------ the whole pipeline
 class PipelineFlight:
-    """The real simulator and the real companion pipeline with its autopilot."""
+    """The real simulator and the real companion pipeline with its autopilot; by default
+    with the companion's own default estimator (what `quad-companion` flies)."""
 
-    def __init__(self, *, seed: int = 1, profile: str = "modern", estimator: str = "cf1",
+    def __init__(self, *, seed: int = 1, profile: str = "modern",
+                 estimator: str = DEFAULT_ESTIMATOR,
                  sim_config: VehicleConfig | None = None, params: dict | None = None):  # fmt: skip
         self.vehicle = Vehicle(sim_config or VehicleConfig(seed=seed, gps_profile=profile,
                                                            sensor_profile=profile))  # fmt: skip
