@@ -16,7 +16,8 @@ MISSION = """QGC WPL 110
 """
 
 
-def fly_once(spawn, tmp_path: Path, seed: int, *companion_args: str) -> tuple[str, str, str]:
+def start_flight(spawn, tmp_path: Path, seed: int, *companion_args: str):
+    """quad-sim and quad-companion flying the square in lockstep: (sim, companion)."""
     mission = tmp_path / "square.waypoints"
     mission.write_text(MISSION)
     sim = spawn(python_module("sim.cli", "--link", "udpin:127.0.0.1:0", "--seed", str(seed),
@@ -27,6 +28,11 @@ def fly_once(spawn, tmp_path: Path, seed: int, *companion_args: str) -> tuple[st
                                "--gcs", "udpin:127.0.0.1:0", "--gps-profile", "modern",
                                "--no-zenoh", "--mission", str(mission), "--autostart", "8",
                                "--duration", "74.9", *companion_args))  # fmt: skip
+    return sim, comp
+
+
+def finish_flight(sim, comp) -> tuple[str, str, str]:
+    """(the simulator's final true position line, companion output, simulator output)."""
     final = sim.wait_for(r"final true position NED (\S+) (\S+) (\S+) m", timeout_s=240)
     comp.wait_for(r"quad-companion: stopped", timeout_s=30)
     sim.wait_for(r"quad-sim: stopped", timeout_s=30)
@@ -34,12 +40,16 @@ def fly_once(spawn, tmp_path: Path, seed: int, *companion_args: str) -> tuple[st
 
 
 def test_lockstep_runs_are_identical_for_the_same_seed_and_mission(spawn, tmp_path):
-    first, out1, sim1 = fly_once(spawn, tmp_path, 5)
-    second, _, _ = fly_once(spawn, tmp_path, 5)
+    # The three flights at once (each a ping-pong that keeps about one core busy): in
+    # lockstep the load of the others changes how long each takes, never what it flies.
+    flights = [start_flight(spawn, tmp_path, 5), start_flight(spawn, tmp_path, 5),
+               start_flight(spawn, tmp_path, 5, "--lockstep-per-sample")]  # fmt: skip
+    (first, out1, sim1), (second, _, _), (per_sample, _, sim3) = (
+        finish_flight(*flight) for flight in flights
+    )
     assert first == second  # every digit of the final position: identical runs
     assert "answers every 20 ms of sensor time" in sim1  # batched: the default
     # The per-sample lockstep (the simulator waits at every step) flies the same flight.
-    per_sample, _, sim3 = fly_once(spawn, tmp_path, 5, "--lockstep-per-sample")
     assert per_sample == first
     assert "answers every" not in sim3
     n, e, d = (float(v) for v in re.findall(r"(-?\d[\d.e+-]*)", first.split("NED")[1])[:3])
