@@ -28,8 +28,10 @@ Without a key, a vehicle heard signing its frames makes timeouts say so.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -159,6 +161,19 @@ def pymavlink_device(url: str) -> tuple[str, int]:
     return f"{schemes[scheme]}:{host}:{port}", 115200
 
 
+# A process starved of CPU (a loaded machine) reads its socket late, and the kernel's
+# default receive buffer (net.core.rmem_default: 208 KiB here, a few hundred small
+# datagrams) then drops what does not fit: mission requests among the telemetry. 4 MiB
+# (the kernel caps it at net.core.rmem_max) rides out seconds of lockstep telemetry.
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+
+
+def roomy_receive_buffer(sock: socket.socket) -> None:
+    """Ask for a RECEIVE_BUFFER_BYTES receive buffer (what the kernel allows)."""
+    with contextlib.suppress(OSError):
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+
+
 def open_mavlink2(device: str, *, baud: int, source_system: int, source_component: int):
     """A pymavlink connection that speaks MAVLink 2 from the start.
 
@@ -176,6 +191,8 @@ def open_mavlink2(device: str, *, baud: int, source_system: int, source_componen
         )
     except OSError as error:
         raise LinkTimeout(f"cannot open {device}: {error}") from None
+    if isinstance(getattr(conn, "port", None), socket.socket):  # udpin/udpout
+        roomy_receive_buffer(conn.port)
     conn.mav = mavlink2.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
     conn.mav.robust_parsing = True
     conn.WIRE_PROTOCOL_VERSION = "2.0"

@@ -25,6 +25,8 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from gcs.link import roomy_receive_buffer
+
 LOOPBACK = "127.0.0.1"
 MAX_DATAGRAM = 65535
 MAX_CLIENTS = 16
@@ -76,6 +78,7 @@ class UdpRelay:
         self._started_s = time.monotonic()
         self._clock = clock or (lambda: time.monotonic() - self._started_s)
         self._listen = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        roomy_receive_buffer(self._listen)  # the relay adds no loss of its own when starved
         self._listen.bind((LOOPBACK, port))
         self._upstream: dict[tuple[str, int], socket.socket] = {}
         self._client_of: dict[socket.socket, tuple[str, int]] = {}
@@ -110,6 +113,7 @@ class UdpRelay:
                 self.stats["refused_clients"] += 1
                 return None
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            roomy_receive_buffer(sock)
             sock.bind((LOOPBACK, 0))
             sock.connect(self.vehicle)
             self._upstream[client] = sock
