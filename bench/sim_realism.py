@@ -305,8 +305,9 @@ def fly_hover(config: VehicleConfig, seconds: float) -> dict:
     from sitl.closed_loop import PipelineFlight
 
     flight = PipelineFlight(sim_config=config, profile="modern")
-    p, v = flight.autopilot.p, flight.vehicle
-    p["COMPASS_OFS_X"], p["COMPASS_OFS_Y"], p["COMPASS_OFS_Z"] = v.draw.hard_iron_gauss
+    v = flight.vehicle
+    for axis, gauss in zip("XYZ", v.draw.hard_iron_gauss, strict=True):
+        flight.autopilot.set_param(f"COMPASS_OFS_{axis}", gauss * 1000.0)  # mGauss
     flight.run(3.0)
     flight.take_off(2.0)
     flight.run(5.0)

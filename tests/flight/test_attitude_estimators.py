@@ -39,8 +39,9 @@ def wobble_stream():
     return make_stream(seed=2, duration_s=40, omega=wobble)
 
 
-def test_make_estimator_knows_the_five_names_and_rejects_others():
-    assert NAMES == ["cf1", "cf2", "ekf", "kinematic_kf", "static_kf"]
+def test_make_estimator_knows_the_six_names_and_rejects_others():
+    # the report's five and ours, the INS (ins.py)
+    assert NAMES == ["cf1", "cf2", "ekf", "ins", "kinematic_kf", "static_kf"]
     with pytest.raises(ValueError, match="valid.*cf1"):
         make_estimator("madgwick")
     with pytest.raises(ValueError, match="tau_s"):
@@ -74,6 +75,7 @@ TRACKING_BOUNDS = {
     "static_kf": (0.4, 4.0),
     "kinematic_kf": (0.4, 3.0),
     "ekf": (0.15, 2.0),
+    "ins": (0.15, 2.0),  # without GPS the ekf, bit for bit
 }
 
 
