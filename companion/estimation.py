@@ -386,7 +386,7 @@ class Estimation:
         gsf = self.yaw_gsf
         self._gsf_catch_up(gps.time_us - self._gsf_delay_us)
         vn, ve, _ = gps.vel_ned_mps
-        gsf.update((vn, ve), getattr(gps, "speed_acc_mps", math.nan))
+        gsf.update((vn, ve), math.nan)  # GpsReading has no speed accuracy: the floor
         yaw = gsf.yaw_rad
         if (yaw is None or self.att is None or gsf.updates < GSF_MIN_UPDATES
                 or gsf.yaw_var_rad2 > HEADING_KNOWN_RAD**2):  # fmt: skip

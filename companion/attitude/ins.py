@@ -96,7 +96,8 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         self._p = cov
         self._v: np.ndarray | None = None  # no velocity before the first GPS velocity
         self._t_s = 0.0
-        self._history: deque = deque()  # (t_s, v) of the last HISTORY_S
+        self._history: deque = deque()  # (t_s, v - shift) of the last HISTORY_S
+        self._shift = np.zeros(3)  # the corrections since: the history's v is v + shift
         self._since_vel_s = math.inf
         self._rejected_in_row = 0
         self.velocity_resets = 0
@@ -136,7 +137,7 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         if self._v is not None:
             self._v = self._v + (r @ f + np.array([0.0, 0.0, p.g_mps2])) * dt
             hist = self._history
-            hist.append((self._t_s, self._v.copy()))
+            hist.append((self._t_s, self._v - self._shift))
             while hist and hist[0][0] < self._t_s - HISTORY_S:
                 hist.popleft()
         return cov
@@ -146,7 +147,7 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         if len(dx) > 6 and self._v is not None:
             dv = np.asarray(dx[6:9], float)
             self._v = self._v + dv
-            self._history = deque((t, v + dv) for t, v in self._history)
+            self._shift = self._shift + dv  # the whole history moves with it
         return q, b
 
     def update_gps_velocity(self, vel_ned_mps, sigma_mps: float, delay_s: float = 0.0) -> bool:
@@ -163,7 +164,7 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
             return True
         then = self._v
         for t, v in reversed(self._history):
-            then = v
+            then = v + self._shift
             if t <= self._t_s - delay_s:
                 break
         y = z - then
@@ -197,6 +198,7 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
 
     def _reset_velocity(self, v: np.ndarray, sigma: float) -> None:
         self._v = np.array(v, float)
+        self._shift = np.zeros(3)
         self._history = deque([(self._t_s, self._v.copy())])
         cov = self._p
         cov[6:, :] = 0.0
