@@ -19,13 +19,17 @@ Clocks:
   only there, so the flight is the one of the per-sample lockstep, with a round trip
   per control period instead of per sample.
 - real time with a speed factor: the simulator steps to keep simulated time at
-  speed x wall time, applying the latest command, but never more than `max_lag_s` of
-  simulated time past the step that command answers: a flight stack descheduled for
-  0.1 s of wall time at x4 would otherwise fly 0.4 s on a stale command (an unstable
-  attitude loop, a crash). It waits for the answer instead, simulated time falls behind
-  real time, and it says so (and how far behind it fell, at the end); it catches up
-  when the flight stack does. It says so when the flight stack has been quiet for
-  `silence_s`, and holds the last command meanwhile without waiting.
+  speed x wall time, applying the latest command, but never one that answers a step
+  more than one control period old (the announced answer period, else one IMU step):
+  the command a flight computer computes from the previous sample. A flight stack
+  descheduled for 0.1 s of wall time at x4 would otherwise fly 0.4 s on a stale command
+  (an unstable attitude loop, a crash); and 50 ms allowed (2.5 steps at 50 Hz) was a
+  steady 40 ms actuator delay whenever the machine fell behind, which drove the
+  attitude loop into a motor-saturating limit cycle and hard landings at x30. It waits
+  for the answer instead, simulated time falls behind real time, and it says so (and
+  how far behind it fell, at the end); it catches up when the flight stack does. It
+  says so when the flight stack has been quiet for `silence_s`, and holds the last
+  command meanwhile without waiting.
 All timing is by the wall clock only for pacing; simulated time is the step count.
 """
 
@@ -60,7 +64,6 @@ class LinkConfig:
     truth_hz: float = 50.0
     resend_s: float = 0.2
     silence_s: float = 2.0
-    max_lag_s: float = 0.05  # real time: at most this far past the answered step (sim s)
     behind_note_s: float = 0.1  # real time: say so when this far behind it (wall s)
     link_drop: tuple[Window, ...] = ()
     system_id: int = 1
@@ -292,6 +295,11 @@ class SimLink:
         period = self.answer_period_us
         return last < time_us if period == 0 else time_us >= last + period
 
+    def _max_lag_us(self) -> int:
+        """Real time: how far past the step its answer answers a command may be applied,
+        one control period (the flight stack's announced period, else one IMU step)."""
+        return max(self.answer_period_us, round(self.vehicle.dt_imu_s * 1e6))
+
     def _run_lockstep(self, duration_s: float | None) -> None:
         cfg = self.config
         silent = False
@@ -348,10 +356,6 @@ class SimLink:
         start_sim = veh.time_s
         last_rx_wall = time.monotonic()
         silent = False
-        max_lag_us = max(
-            round(max(cfg.max_lag_s, 2.0 * veh.dt_imu_s) * 1e6),
-            self.answer_period_us + round(veh.dt_imu_s * 1e6),  # batched: answers that far apart
-        )
         noted_wall = -math.inf
         while not self._done(duration_s):
             target = start_sim + cfg.speed * (time.monotonic() - start_wall)
@@ -382,7 +386,7 @@ class SimLink:
                 silent = False
             sample = veh.last_sample
             self.send(self.encode_step(sample))
-            while self._last_answer_time_us < sample.time_us - max_lag_us and self._running:
+            while self._last_answer_time_us < sample.time_us - self._max_lag_us() and self._running:
                 left = (self._last_answer_wall or -math.inf) + cfg.silence_s - time.monotonic()
                 if left <= 0:
                     break  # not answering: the silence above, holding the last command

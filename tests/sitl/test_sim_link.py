@@ -172,10 +172,13 @@ def test_real_time_clock_runs_at_the_speed_factor(spawn):
     assert math.isclose(sim_s / wall, 2.0, rel_tol=0.25)
 
 
-def test_real_time_waits_for_a_late_flight_stack_and_says_it_fell_behind(spawn):
+@pytest.mark.parametrize("answer_period_us", [None, 20_000])
+def test_real_time_waits_for_a_late_flight_stack_and_says_it_fell_behind(spawn, answer_period_us):
     # At x4 a flight stack descheduled for 0.5 s of wall time would leave the vehicle
-    # 2 s on a stale command; the simulator goes at most 50 ms past the answered step.
-    proc, client = start_sim(spawn, "--speed", "4")
+    # 2 s on a stale command; the simulator applies none older than one control period
+    # (the announced period, else one 4 ms IMU step), so it sends at most one step more.
+    proc, client = start_sim(spawn, "--speed", "4", answer_period_us=answer_period_us)
+    control_period_us = answer_period_us or 4_000
     answered_us = None
     t0 = time.monotonic()
     while time.monotonic() - t0 < 0.5:
@@ -189,7 +192,7 @@ def test_real_time_waits_for_a_late_flight_stack_and_says_it_fell_behind(spawn):
         for m in client.receive(0.1):
             if m.get_type() == "HIL_SENSOR":
                 newest_us = max(newest_us, m.time_usec)
-    assert newest_us - answered_us <= 50_000 + 4_000, (answered_us, newest_us)
+    assert newest_us - answered_us <= control_period_us + 4_000, (answered_us, newest_us)
     client.actuators(newest_us, [0.0] * 4, armed=False)  # answering again: on it goes
     proc.wait_for(r"s \(wall\) behind real time x4", timeout_s=5)
     later = client.lockstep(50, [0.0] * 4)
