@@ -34,15 +34,18 @@ from companion.attitude.kinematic_kf import KinematicKfParams
 from companion.attitude.static_kf import StaticKfParams
 
 # The default estimator of the companion, of quad-logs replay, quad-sitl and the
-# benchmarks: written here once (companion.attitude re-exports it). The EKF, measured:
-# the best attitude on the SITL default survey (0.18/0.26/0.23 deg roll/pitch/yaw), BROAD
-# 1.31 deg total against VQF's 1.29. "ins" (ins.py, the EKF with the velocity in its
-# state) holds on the real qdr paths where the EKF does not (bench/real_flights.py: 1.9
-# deg after alignment against 13.5) and is the EKF bit for bit without GPS, but with it
-# as the default tests/sitl/test_sitl_missions.py's --speed 30 flight (starved of CPU,
-# not lockstep) landed hard in both full-suite runs of 2026-12-16, and in 2 of 3 beside
-# two busy loops (the EKF 1 of 3): it becomes the default once that is understood.
-DEFAULT_ESTIMATOR = "ekf"
+# benchmarks: written here once (companion.attitude re-exports it). "ins", the EKF with
+# the velocity in its state (ins.py): without GPS it is the EKF, bit for bit in its
+# attitude (BROAD 1.31 deg total against VQF's 1.29; the real PX4 flight, which has no
+# GPS fix, 1.72 deg tilt), and with GPS its tilt comes through the velocity, where the
+# EKF's gravity reference needed the GPS acceleration differenced: on the real qdr
+# paths (degraded RTK GPS, bench/real_flights.py) 1.9 deg after alignment against the
+# EKF's 9-14; quad-sitl run's default survey 0.25/0.25/0.42 deg roll/pitch/yaw.
+# Measured 2026-12-16 (docs/COMPANION.md has the table). The EKF was the default before
+# (survey 0.17/0.29/0.23 deg), cf1 before it (0.62/0.52/1.36). It was held back for a day
+# by the suite's --speed 30 flight, which landed hard: that was the simulator flying 40 ms
+# on stale commands whenever it fell behind real time, with either estimator (sim/link.py).
+DEFAULT_ESTIMATOR = "ins"
 
 # The EKF: one setting for flight and for an IMU moved by hand, where there were two
 # (the flight defaults and the "handheld" preset chosen on BROAD trial 10). What decides

@@ -101,17 +101,17 @@ QDR = SHARED / "data" / "real" / "qdr"
 @pytest.mark.skipif(not QDR.is_dir(), reason="no qdr data")
 @pytest.mark.parametrize("path", ["Horizontal/path_2", "Horizontal/path_11"])
 def test_qdr_horizontal_tilt_on_the_degraded_gps(path, tmp_path):
-    # the INS (ins.py) over a whole lively path (18-20 s, no magnetometer, no rest at
-    # start), the RTK track degraded to a late 5 Hz GPS; issue 21: <= 2 deg on each
-    # path after a constant alignment and 5 s, and the filter's horizontal error no
-    # worse than raw GPS's
+    # the companion's default over a whole lively path (18-20 s, no magnetometer, no
+    # rest at start), the RTK track degraded to a late 5 Hz GPS; issue 21: <= 2 deg on
+    # each path after a constant alignment and 5 s, and the filter's horizontal error
+    # no worse than raw GPS's
     from logs.importing import convert
     from logs.reader import read_log
     from logs.replay_real import TOPICS, replay_real
 
     out = tmp_path / "qdr.mcap"
     convert(QDR / path, out)
-    r = replay_real(read_log(out, topics=TOPICS), "ins")
+    r = replay_real(read_log(out, topics=TOPICS))
     assert not r.diverged
     assert r.tilt_rmse_aligned_deg <= 2.0, r  # measured 1.50 (path 2), 0.61 (path 11)
     assert r.h_rmse_m <= r.gps_h_rmse_m, r
