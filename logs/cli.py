@@ -9,9 +9,7 @@ kind it does not read, bad usage. Each error is one line naming the file, no tra
 import argparse
 import contextlib
 import json
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import zenoh
 
 from core import bus
 from core.errors import LogFileError, StorageError
+from core.stopping import SignalStop
 from core.version import add_version_option
 from logs import review_cli
 from logs.info import format_info, info_dict, read_info
@@ -120,9 +119,7 @@ def _metadata(pairs: list[str]) -> dict[str, str]:
 
 
 def _record(args: argparse.Namespace) -> int:
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    stop = SignalStop()
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be > 0, got {args.duration}")
     config = RecorderConfig(
@@ -180,9 +177,7 @@ def _live(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port must be in 0..65535, got {args.port}")
     bus.check_vehicle_id(args.vehicle)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    stop = SignalStop()
     connect = args.connect
     if connect is None and args.listen is None:
         connect = [bus.DEFAULT_ENDPOINT]

@@ -18,11 +18,12 @@ router is down, and reconnects by itself when the router comes back.
 
 import json
 import re
-import signal
 import threading
 from collections.abc import Callable
 
 import zenoh
+
+from core.stopping import SignalStop
 
 _ENDPOINT = re.compile(r"^[a-z0-9]+/\S+$")  # as core.bus accepts them
 
@@ -66,14 +67,12 @@ def serve(
 ) -> None:
     """Run a router until SIGINT or SIGTERM (or until ``stop`` is set)."""
     stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, lambda *_: stop.set())
+    signals = SignalStop() if threading.current_thread() is threading.main_thread() else None
     session = open_router(listen=listen, connect=connect)
     try:
         out(f"router {session.info.zid()} listening on {', '.join(listen)}"
             + (f", connecting to {', '.join(connect)}" if connect else ""))  # fmt: skip
-        while not stop.wait(0.2):
+        while not (stop.wait(0.2) or (signals is not None and signals.is_set())):
             pass
     finally:
         session.close()

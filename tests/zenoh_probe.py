@@ -8,19 +8,17 @@ received and how many peers and routers its session is connected to. Both are cl
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
+import time
 
 from core import bus
+from core.stopping import SignalStop
 
 KEY = "quad/probe/**"
 
 
 def main(role: str, endpoint: str) -> int:
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    stop = SignalStop()
     session = bus.open_session(connect=[endpoint], mode="client")
     received = []
     if role == "sub":
@@ -28,7 +26,8 @@ def main(role: str, endpoint: str) -> int:
     print(f"{role} open", flush=True)
     publisher = bus.TelemetryPublisher(session, "probe", block=True)
     n = 0
-    while not stop.wait(0.05 if role == "pub" else 0.1):
+    while not stop.is_set():
+        time.sleep(0.05 if role == "pub" else 0.1)
         if role == "pub":
             event = {"severity": "info", "text": f"probe {n}", "source": "companion"}
             publisher.publish("event", event, time_us=n)
