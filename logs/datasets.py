@@ -65,6 +65,9 @@ QDR_GPS_ERROR_TAU_S = 20.0
 QDR_GPS_WHITE_M = 0.3
 QDR_GPS_VEL_NOISE_MPS = 0.1
 QDR_GPS_DELAY_S = 0.1
+# what the fix reports as eph: sqrt(var_n + var_e), as a receiver (and the simulator's
+# profiles) define it, of both errors; 1 m per axis is 1.48 m of eph, not 1
+QDR_GPS_EPH_M = math.sqrt(2.0 * (QDR_GPS_ERROR_M**2 + QDR_GPS_WHITE_M**2))
 LAG_GRID_S = np.arange(-1.0, 1.5 + 1e-9, 0.005)
 EUROC_LEVEL_S = 1.0
 R_NED_FROM_ZUP = Rotation.from_euler("x", 180.0, degrees=True)
@@ -247,7 +250,7 @@ def _write_degraded_gps(writer, name: str, ref_t_us, ned) -> int:
         writer.write("sensors/gps", arrive_us, {
             "fix_type": 3, "lat_deg": float(lat), "lon_deg": float(lon),
             "alt_msl_m": float(alt), "vel_ned_mps": [float(x) for x in v],
-            "eph_m": QDR_GPS_ERROR_M, "epv_m": 3.0, "satellites_visible": 12,
+            "eph_m": QDR_GPS_EPH_M, "epv_m": 3.0, "satellites_visible": 12,
             "speed_acc_mps": QDR_GPS_VEL_NOISE_MPS,
         })  # fmt: skip
         n += 1
