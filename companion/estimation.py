@@ -66,6 +66,9 @@ HEADING_REALIGN_RAD = math.radians(15.0)
 GSF_MIN_UPDATES = 15  # GPS velocities (3 s at 5 Hz) before the GPS heading may be used
 HEADING_SET_MIN_RAD = math.radians(30.0)  # the least heading sigma it is given with
 GSF_TILT_VAR_RAD2 = math.radians(5.0) ** 2  # the heading filter's slow tilt, its variance
+# the position filter's velocity, reset from the fix when the heading is turned: the fix
+# is a receiver's delay old (0.1 s of 4.5 m/s^2 of manoeuvre is 0.45 m/s)
+GSF_VEL_SIGMA_MPS = 0.5
 
 
 # The settings, one set: companion.attitude.settings.SETTINGS. This view of what differs
@@ -417,6 +420,9 @@ class Estimation:
                  f"(+-{math.degrees(math.sqrt(gsf.yaw_var_rad2)):.1f}), turned by "
                  f"{math.degrees(diff):+.1f} deg")  # fmt: skip
         self.heading_from_gps = True
+        # the position filter's velocity was dead-reckoned on the old heading
+        turned = f"heading turned by {math.degrees(diff):+.0f} deg"
+        self.kf.reset_horizontal_velocity(gps.time_us, (vn, ve), GSF_VEL_SIGMA_MPS, turned)
 
     def _correct(self, imu: ImuSample, att) -> None:
         kf = self.kf

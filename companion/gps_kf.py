@@ -218,6 +218,28 @@ class GpsKalmanFilter:
         north, east, down = self.x[:3]
         return geodesy.ned2geodetic(north, east, down, *self.origin)
 
+    def reset_horizontal_velocity(self, time_us: int, vel_ne_mps, sigma_mps: float,
+                                  why: str) -> bool:  # fmt: skip
+        """Set the horizontal velocity from a measurement and start the acceleration bias
+        afresh: after the attitude's heading was turned, the velocity had been propagated
+        with the accelerometer turned the wrong way, and the bias had learnt it (in a
+        lively start the GPS velocity was then gated for reset_after_s). Said in
+        ``events``; False (nothing changed) before the filter has started or on bad input."""
+        vel = _vec3((*vel_ne_mps, 0.0)) if len(vel_ne_mps) == 2 else None
+        if not self._started or vel is None or not (_is_number(sigma_mps) and sigma_mps > 0):
+            return False
+        bias_var = self.params.accel_bias_sigma0_mps2**2
+        for idx, value, var in ((I_VEL, vel[0], sigma_mps**2), (I_VEL + 1, vel[1], sigma_mps**2),
+                                *((I_BIAS + k, 0.0, bias_var) for k in range(3))):  # fmt: skip
+            self.x[idx] = value
+            self.P[idx, :] = 0.0
+            self.P[:, idx] = 0.0
+            self.P[idx, idx] = var
+        self._history.clear()  # the past no longer leads to this state
+        self._rejected_since.pop("gps_velocity", None)
+        self.events.append((int(time_us), f"position filter velocity reset: {why}"))
+        return True
+
     def set_origin(self, lat_deg: float, lon_deg: float, alt_msl_m: float) -> None:
         """Fix the origin explicitly (e.g. a stored home) before the first fix arrives.
 

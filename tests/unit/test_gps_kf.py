@@ -170,6 +170,24 @@ def test_a_persistent_disagreement_resets_to_gps_and_recovers():
     assert np.linalg.norm(flight.error_m()[:2]) < 1.5
 
 
+def test_a_velocity_reset_after_a_heading_turn_is_taken_at_once_and_said():
+    kf, flight = started_filter(seed=3)
+    assert not kf.reset_horizontal_velocity(0, (1.0, 0.0), 0.5, "too early")  # not started
+    flight.run(10.0)
+    # dead-reckoned on a heading 90 deg wrong: the velocity turned, the bias learnt it
+    kf.x[3:5] = (1.0, 2.0)
+    kf.x[6:9] = (0.3, -0.2, 0.0)
+    t_us = flight.time_us(flight.k)
+    assert kf.reset_horizontal_velocity(t_us, tuple(flight.velocity[:2]), 0.5, "heading turned")
+    assert kf.vel_ned_mps[:2] == pytest.approx(flight.velocity[:2])
+    assert kf.x[6:9] == pytest.approx((0.0, 0.0, 0.0))
+    assert kf.P[3, 3] == pytest.approx(0.25) and kf.P[3, 0] == 0.0
+    assert kf.pop_events() == [(t_us, "position filter velocity reset: heading turned")]
+    flight.run(2.0)  # and the fixes that follow are taken, none gated
+    assert all(s.velocity == Status.ACCEPTED for s in flight.statuses[-20:])
+    assert not kf.reset_horizontal_velocity(t_us, (math.nan, 0.0), 0.5, "bad input")
+
+
 def test_outage_grows_the_covariance_flags_invalid_and_recovers():
     kf, flight = started_filter(seed=13, position_valid_limit_m=3.0)
     flight.run(20.0)
