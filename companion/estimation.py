@@ -19,9 +19,13 @@ while the heading is known: from the magnetometer, or, on a vehicle whose IMU ha
 from GPS velocity (companion.attitude.yaw_gsf, a Gaussian sum of yaw hypotheses run on
 the level-frame specific force, GPS_DELAY-late like the fixes it takes): once its
 heading is known to HEADING_KNOWN_RAD (1 sigma) the estimator is turned to it, each
-time said. Again later: the INS (ins.py) observes its heading from the velocities it
-fuses, so only after it has had to reset its velocity (its heading was wrong); the
-other estimators whenever the two part by more than HEADING_REALIGN_RAD.
+time said. Before that, on a start in motion, the whole attitude may come from the GPS
+velocity against the gyro-propagated specific force (companion.attitude.motion_tilt,
+Wahba's problem), as soon as the manoeuvres make its heading observable: then the
+heading filter is not needed to start. Turned again later: the INS (ins.py) observes its
+heading from the velocities it fuses, so only after it has had to reset its velocity
+(its heading was wrong); the other estimators whenever the two part by more than
+HEADING_REALIGN_RAD.
 
 The companion's pipeline (companion/pipeline.py) runs it in flight; ``quad-logs replay``
 runs the same class over a recorded or imported log, so a replay is the companion's own
@@ -39,6 +43,7 @@ from scipy.spatial.transform import Rotation
 
 from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS, SETTINGS
 from companion.attitude.calibration import gyro_bias_from_rest
+from companion.attitude.motion_tilt import MotionTilt
 from companion.attitude.rotations import initial_euler, quat_from_euler, quat_to_rotmat
 from companion.attitude.settings import CALIBRATED_BIAS_VAR
 from companion.attitude.yaw_gsf import TiltAhrs, YawGsf
@@ -66,6 +71,12 @@ HEADING_REALIGN_RAD = math.radians(15.0)
 GSF_MIN_UPDATES = 15  # GPS velocities (3 s at 5 Hz) before the GPS heading may be used
 HEADING_SET_MIN_RAD = math.radians(30.0)  # the least heading sigma it is given with
 GSF_TILT_VAR_RAD2 = math.radians(5.0) ** 2  # the heading filter's slow tilt, its variance
+# A start in motion, no magnetometer: the attitude from GPS velocity (motion_tilt.wahba),
+# taken once its heading's sensitivity is under MOTION_YAW_SENSITIVITY_MAX rad per m/s
+# (qdr paths: heading errors of 1-5 deg under 1, 16-130 deg above 2.4), given with these
+MOTION_YAW_SENSITIVITY_MAX = 1.0
+MOTION_TILT_VAR_RAD2 = math.radians(5.0) ** 2
+MOTION_YAW_VAR_RAD2 = math.radians(10.0) ** 2
 # the position filter's velocity, reset from the fix when the heading is turned: the fix
 # is a receiver's delay old (0.1 s of 4.5 m/s^2 of manoeuvre is 0.45 m/s)
 GSF_VEL_SIGMA_MPS = 0.5
@@ -139,6 +150,7 @@ class Estimation:
         self.mag_seen = False
         self.yaw_gsf = YawGsf()
         self._gsf_ahrs = TiltAhrs()
+        self._motion_tilt = MotionTilt()  # a start in motion: the attitude from GPS velocity
         self.heading_from_gps = False  # the estimator's heading was set from yaw_gsf
         self._resets_at_heading: int | None = None  # the INS's velocity resets then
         self.gps_delay_s = gps_delay_s
@@ -344,16 +356,41 @@ class Estimation:
             return None
         if not self.mag_seen:
             self._gsf_step(gyro, accel, dt_s, time_us)
+            if not self.heading_from_gps and not self.rest_at_start:
+                self._motion_tilt.add_imu(time_us, gyro, accel, dt_s)
         return self.att
 
     def _attitude_gps(self, gps: GpsReading) -> None:
         """A GPS fix for the attitude: the GPS heading filter (no magnetometer) and the
         INS's velocity (ins.py), once the heading is known."""
         if not self.mag_seen:
+            if not self.heading_from_gps and not self.rest_at_start:
+                self._motion_tilt.add_gps(gps.time_us - self._gsf_delay_us, gps.vel_ned_mps)
+                self._align_in_motion(gps)
             self._gsf_gps(gps)
         fuse = getattr(self.estimator, "update_gps_velocity", None)
         if fuse is not None and (self.mag_seen or self.heading_from_gps):
             fuse(gps.vel_ned_mps, math.nan, self.gps_delay_s)
+
+    def _align_in_motion(self, gps: GpsReading) -> None:
+        """A start in motion without a magnetometer: the whole attitude, heading and
+        tilt, from the GPS velocity once the manoeuvres make it observable
+        (motion_tilt.wahba), and the position filter's velocity from the fix."""
+        solved = self._motion_tilt.wahba()
+        if solved is None or solved[2] > MOTION_YAW_SENSITIVITY_MAX:
+            return
+        rot, residual_mps, _ = solved
+        q = rot.as_quat()
+        self.estimator.set_attitude((float(q[3]), float(q[0]), float(q[1]), float(q[2])),
+                                    MOTION_TILT_VAR_RAD2, MOTION_YAW_VAR_RAD2)  # fmt: skip
+        yaw_deg = math.degrees(rot.as_euler("ZYX")[0]) % 360.0
+        self.say(f"attitude from GPS velocity in motion: heading {yaw_deg:.1f} deg "
+                 f"(fit {residual_mps:.2f} m/s)")  # fmt: skip
+        self.heading_from_gps = True
+        self._resets_at_heading = getattr(self.estimator, "velocity_resets", None)
+        vn, ve, _ = gps.vel_ned_mps
+        self.kf.reset_horizontal_velocity(gps.time_us, (vn, ve), GSF_VEL_SIGMA_MPS,
+                                          "attitude from GPS velocity")  # fmt: skip
 
     def _gsf_step(self, gyro, accel, dt_s: float, time_us: int) -> None:
         """Accumulate the level-frame velocity increment and heading change (from the
@@ -408,8 +445,9 @@ class Estimation:
             return
         yaw_var = max(gsf.yaw_var_rad2, HEADING_SET_MIN_RAD**2)
         if not self.heading_from_gps and not self.rest_at_start:
-            # a start in motion: the estimator's tilt came from the accelerometer alone
-            # and the heading filter's own slow tilt is the better one (yaw_gsf)
+            # a start in motion that motion_tilt could not align (too little manoeuvre):
+            # the estimator's tilt came from the accelerometer alone and the heading
+            # filter's own slow tilt is the better one (yaw_gsf)
             r = self._gsf_ahrs.rot
             tilt = Rotation.from_matrix(r).as_euler("ZYX")
             q = quat_from_euler(float(tilt[2]), float(tilt[1]), yaw_now)
