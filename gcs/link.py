@@ -449,17 +449,29 @@ class Link:
                 return msg
             raise VehicleRefused(f"{name}: {enum_text('MAV_RESULT', msg.result)}")
 
-    def command_long(self, command: int, *params: float) -> None:
-        """Send a COMMAND_LONG (params 1-7, missing ones 0) until ACCEPTED."""
+    def command_long(
+        self, command: int, *params: float, achieved: Callable[[], bool] | None = None
+    ) -> None:
+        """Send a COMMAND_LONG (params 1-7, missing ones 0) until ACCEPTED.
+
+        ``achieved``: whether the vehicle's own telemetry (its HEARTBEAT) shows the
+        command carried out; asked after each try that got no answer, since on a lossy
+        link the ACK can be lost when the command was not (20 % each way: 0.36^5 of
+        commands get no answer in five tries, though most were done)."""
         if len(params) > 7:
             raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
         values = [float(p) for p in params] + [0.0] * (7 - len(params))
         sysid, compid = self.target
         name = command_name(command)
+        first_sent_s = time.monotonic()
         for confirmation in range(self.timing.command_tries):
             self.mav.command_long_send(sysid, compid, command, confirmation, *values)
             if self._wait_ack(command, name) is not None:
                 return
+            heard_s = self._last_vehicle_heartbeat_s
+            if achieved is not None and heard_s is not None and heard_s > first_sent_s:
+                if achieved():  # a HEARTBEAT sent after the command says it was done
+                    return
         raise LinkTimeout(
             f"no COMMAND_ACK for {name} after {self.timing.command_tries} tries of "
             f"{self.timing.command_timeout_s:g} s" + self.signing_hint()
@@ -499,12 +511,14 @@ class Link:
         )
 
     def arm(self) -> None:
-        self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1,
+                          achieved=lambda: self.armed is True)  # fmt: skip
 
     def disarm(self, *, force: bool = False) -> None:
         self.command_long(
-            mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_DISARM_MAGIC if force else 0
-        )
+            mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_DISARM_MAGIC if force else 0,
+            achieved=lambda: self.armed is False,
+        )  # fmt: skip
 
     def set_mode(self, name: str) -> None:
         """DO_SET_MODE with ArduCopter's custom mode number for `name`."""
@@ -520,7 +534,12 @@ class Link:
         base_mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
             MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
         )
-        self.command_long(mavlink2.MAV_CMD_DO_SET_MODE, base_mode, SETTABLE_MODES[key])
+        self.command_long(mavlink2.MAV_CMD_DO_SET_MODE, base_mode, SETTABLE_MODES[key],
+                          achieved=lambda: self._custom_mode() == SETTABLE_MODES[key])  # fmt: skip
+
+    def _custom_mode(self) -> int | None:
+        heartbeat = self.latest.get("HEARTBEAT")
+        return None if heartbeat is None else heartbeat.custom_mode
 
     def takeoff(self, alt_m: float) -> None:
         """GUIDED, then NAV_TAKEOFF to `alt_m` above home (the ArduPilot way)."""

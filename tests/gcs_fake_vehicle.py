@@ -59,6 +59,7 @@ class FakeVehicle:
         plain_requests: bool = False,
         refuse: dict[int, int] | None = None,
         in_progress: tuple[int, ...] = (),
+        lose_acks: tuple[int, ...] = (),
         mission_ack: int | None = None,
         params: dict[str, tuple[float, int]] | None = None,
         read_only: tuple[str, ...] = (),
@@ -77,6 +78,7 @@ class FakeVehicle:
         self.plain_requests = plain_requests
         self.refuse = dict(refuse or {})
         self.in_progress = set(in_progress)
+        self.lose_acks = set(lose_acks)  # commands carried out whose COMMAND_ACK is lost
         self.mission_ack = mission_ack
         self.params = dict(
             params or {"WPNAV_SPEED": (500.0, 9), "FS_GCS_ENABLE": (1.0, 2), "RTL_ALT": (1500.0, 6)}
@@ -310,7 +312,9 @@ class FakeVehicle:
             return
         if msg.command in self.in_progress:
             self._ack(msg.command, mavlink2.MAV_RESULT_IN_PROGRESS)
-        self._ack(msg.command, self._execute(msg.command, params))
+        result = self._execute(msg.command, params)
+        if msg.command not in self.lose_acks:
+            self._ack(msg.command, result)
         if msg.command == mavlink2.MAV_CMD_REQUEST_MESSAGE and params[0] == 148:
             bit = (mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                    if self.param_encoding == "bytewise"

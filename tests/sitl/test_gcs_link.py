@@ -263,6 +263,22 @@ def test_command_without_ack_fails_after_five_tries(vehicle_factory, link_factor
     assert vehicle.log.counts["COMMAND_LONG"] == 5
 
 
+def test_a_command_done_whose_acks_are_all_lost_is_known_done_from_the_heartbeat(
+    vehicle_factory, link_factory
+):
+    # 20 % loss each way under load failed a CI flight: the vehicle armed, five ACKs lost
+    vehicle = vehicle_factory(lose_acks=(400, 176))
+    link = link_factory(vehicle)
+    link.arm()
+    arms = [c for c in vehicle.log.commands if c[0] == 400]
+    assert vehicle.armed and len(arms) < 5, arms  # done before the tries ran out
+    link.set_mode("guided")
+    link.disarm()
+    assert not vehicle.armed
+    with pytest.raises(LinkTimeout, match="after 5 tries"):  # not done: no success
+        link_factory(vehicle_factory(ignore=("COMMAND_LONG",))).arm()
+
+
 def test_denied_command_names_the_result(vehicle_factory, link_factory):
     vehicle = vehicle_factory(refuse={400: mavlink2.MAV_RESULT_DENIED})
     link = link_factory(vehicle)
