@@ -376,13 +376,16 @@ class Estimation:
         """A start in motion without a magnetometer: the whole attitude, heading and
         tilt, from the GPS velocity once the manoeuvres make it observable
         (motion_tilt.wahba), and the position filter's velocity from the fix."""
+        set_attitude = getattr(self.estimator, "set_attitude", None)
+        if set_attitude is None:  # the report's filters: the heading filter's way only
+            return
         solved = self._motion_tilt.wahba()
         if solved is None or solved[2] > MOTION_YAW_SENSITIVITY_MAX:
             return
         rot, residual_mps, _ = solved
         q = rot.as_quat()
-        self.estimator.set_attitude((float(q[3]), float(q[0]), float(q[1]), float(q[2])),
-                                    MOTION_TILT_VAR_RAD2, MOTION_YAW_VAR_RAD2)  # fmt: skip
+        set_attitude((float(q[3]), float(q[0]), float(q[1]), float(q[2])),
+                     MOTION_TILT_VAR_RAD2, MOTION_YAW_VAR_RAD2)  # fmt: skip
         yaw_deg = math.degrees(rot.as_euler("ZYX")[0]) % 360.0
         self.say(f"attitude from GPS velocity in motion: heading {yaw_deg:.1f} deg "
                  f"(fit {residual_mps:.2f} m/s)")  # fmt: skip

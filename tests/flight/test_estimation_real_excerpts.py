@@ -119,3 +119,17 @@ def test_qdr_horizontal_tilt_on_the_degraded_gps(path, tmp_path):
     assert not r.diverged
     assert r.tilt_rmse_aligned_deg <= 2.0, r  # measured 1.53 (path 2), 0.76, 0.62, 1.38 (12)
     assert r.h_rmse_m <= r.gps_h_rmse_m, r  # 1.37 / 1.71 m, 0.66 / 1.07, 1.04 / 1.42, 2.82 / 3.00
+
+
+@pytest.mark.skipif(not QDR.is_dir(), reason="no qdr data")
+def test_qdr_a_start_in_motion_replays_with_a_filter_that_cannot_be_set(tmp_path):
+    # cf1 has no set_attitude: the GPS-velocity alignment (motion_tilt) leaves it to the
+    # heading filter's path, which does not set it either (bench/real_flights.py crashed)
+    from logs.importing import convert
+    from logs.reader import read_log
+    from logs.replay_real import TOPICS, replay_real
+
+    out = tmp_path / "qdr.mcap"
+    convert(QDR / "Horizontal/path_12", out)
+    r = replay_real(read_log(out, topics=TOPICS), "cf1")
+    assert r.compared_samples > 100 and r.tilt_rmse_deg is not None
