@@ -122,3 +122,34 @@ class Console:
             except subprocess.TimeoutExpired:
                 os.killpg(self.popen.pid, signal.SIGKILL)
                 self.popen.wait(5)
+
+
+def fly_with_mavsdk(spawn, session, timeout_s: float, *, catch=(AssertionError, TimeoutError),
+                    said=lambda text: True, log: list[str] | None = None):  # fmt: skip
+    """Start the vehicle, run ``session(port)`` (a MAVSDK coroutine) within timeout_s,
+    MAVSDK's own log kept rather than printed, and return what it returns. A failure in
+    ``catch`` becomes an AssertionError that adds the last of what MAVSDK said (the
+    lines ``said`` keeps) and of the companion's output. ``log``: a list that receives
+    every line MAVSDK said, for the caller's own checks."""
+    import asyncio
+
+    import mavsdk
+
+    port = free_udp_port()
+    texts: list[str] = [] if log is None else log
+
+    def keep(level, message, file, line) -> bool:
+        texts.append(message)
+        return True  # kept here, not printed
+
+    mavsdk.log_subscribe(keep)
+    _sim, companion = start_vehicle(spawn, f"udpout:127.0.0.1:{port}")
+    try:
+        return asyncio.run(asyncio.wait_for(session(port), timeout_s))
+    except catch as exc:
+        kept = [t for t in texts if said(t)]
+        raise AssertionError(
+            f"{exc!r}\nMAVSDK said: {kept[-25:]}\ncompanion: {companion.lines[-15:]}"
+        ) from exc
+    finally:
+        mavsdk.log_unsubscribe()

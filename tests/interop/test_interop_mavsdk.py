@@ -10,8 +10,7 @@ from __future__ import annotations
 import asyncio
 import math
 
-import mavsdk
-from interop_vehicle import free_udp_port, start_vehicle  # noqa: E402
+from interop_vehicle import fly_with_mavsdk  # noqa: E402
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
@@ -109,24 +108,8 @@ async def fly(port: int) -> dict:
 
 
 def test_mavsdk_flies_a_mission_then_returns_lands_and_disarms(spawn):
-    port = free_udp_port()
     texts: list[str] = []
-
-    def keep(level, message, file, line) -> bool:
-        texts.append(message)
-        return True  # kept here, not printed
-
-    mavsdk.log_subscribe(keep)
-    sim, companion = start_vehicle(spawn, f"udpout:127.0.0.1:{port}")
-    try:
-        run = asyncio.run(asyncio.wait_for(fly(port), 240.0))
-    except (AssertionError, TimeoutError) as exc:
-        said = [t for t in texts if "MAVLink" in t]
-        raise AssertionError(
-            f"{exc}\nvehicle said: {said[-20:]}\ncompanion: {companion.lines[-10:]}"
-        ) from exc
-    finally:
-        mavsdk.log_unsubscribe()
+    run = fly_with_mavsdk(spawn, fly, 240.0, said=lambda t: "MAVLink" in t, log=texts)
 
     # MissionRaw download: MAVSDK's waypoints as it sent them (seq 0 is the first one,
     # frame 3, each followed by its DO_CHANGE_SPEED in frame 2), nothing added.

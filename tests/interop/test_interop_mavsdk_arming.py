@@ -8,10 +8,7 @@ Run it on a loaded machine too (docs/TESTING.md, "Under load")."""
 
 from __future__ import annotations
 
-import asyncio
-
-import mavsdk
-from interop_vehicle import free_udp_port, start_vehicle
+from interop_vehicle import fly_with_mavsdk
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.param import ParamAsync, ParamError
@@ -71,24 +68,8 @@ async def session(port: int) -> dict:
 
 
 def test_mavsdk_arms_on_the_first_try_after_its_health_wait_and_reads_integers_typed(spawn):
-    port = free_udp_port()
-    texts: list[str] = []
-
-    def keep(level, message, file, line) -> bool:
-        texts.append(message)
-        return True  # kept here, not printed
-
-    mavsdk.log_subscribe(keep)
-    sim, companion = start_vehicle(spawn, f"udpout:127.0.0.1:{port}")
-    try:
-        run = asyncio.run(asyncio.wait_for(session(port), 240.0))
-    except Exception as exc:
-        said = [t for t in texts if "MAVLink" in t or "denied" in t.lower()]
-        raise AssertionError(
-            f"{exc!r}\nMAVSDK said: {said[-20:]}\ncompanion: {companion.lines[-15:]}"
-        ) from exc
-    finally:
-        mavsdk.log_unsubscribe()
+    run = fly_with_mavsdk(spawn, session, 240.0, catch=Exception,
+                          said=lambda t: "MAVLink" in t or "denied" in t.lower())  # fmt: skip
     name, default, other = integer_param()
     assert (run["read"], run["read_back"]) == (default, other), name
     assert run["wrong_type"] is not None, f"{name} read as a float: not typed INT32"

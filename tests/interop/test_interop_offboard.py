@@ -11,11 +11,9 @@ then `action.goto_location` (DO_REPOSITION) and land.
 
 from __future__ import annotations
 
-import asyncio
 import math
 
-import mavsdk
-from interop_vehicle import free_udp_port, start_vehicle  # noqa: E402
+from interop_vehicle import fly_with_mavsdk  # noqa: E402
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import (
@@ -141,23 +139,7 @@ async def fly(port: int) -> dict:
 
 
 def test_mavsdk_offboard_flies_a_square_then_goes_to_a_point_and_lands(spawn):
-    port = free_udp_port()
-    texts: list[str] = []
-
-    def keep(level, message, file, line) -> bool:
-        texts.append(message)
-        return True  # kept here, not printed
-
-    mavsdk.log_subscribe(keep)
-    sim, companion = start_vehicle(spawn, f"udpout:127.0.0.1:{port}")
-    try:
-        run = asyncio.run(asyncio.wait_for(fly(port), 300.0))
-    except (AssertionError, TimeoutError, OffboardError) as exc:
-        raise AssertionError(
-            f"{exc}\nMAVSDK said: {texts[-25:]}\ncompanion: {companion.lines[-15:]}"
-        ) from exc
-    finally:
-        mavsdk.log_unsubscribe()
+    run = fly_with_mavsdk(spawn, fly, 300.0, catch=(AssertionError, TimeoutError, OffboardError))
 
     assert run["active"], "MAVSDK did not see Offboard active (GUIDED)"
     assert all(d <= VISITED_M for d in run["closest"]), run["closest"]
