@@ -73,7 +73,7 @@ HEADING_SET_MIN_RAD = math.radians(30.0)  # the least heading sigma it is given 
 GSF_TILT_VAR_RAD2 = math.radians(5.0) ** 2  # the heading filter's slow tilt, its variance
 # A start in motion, no magnetometer: the attitude from GPS velocity (motion_tilt.wahba),
 # taken once its heading's sensitivity is under MOTION_YAW_SENSITIVITY_MAX rad per m/s
-# (qdr paths: heading errors of 1-5 deg under 1, 16-130 deg above 2.4), given with these
+# (qdr paths: heading errors of 1-5 deg under 1, 15-130 deg above 2.4), given with these
 MOTION_YAW_SENSITIVITY_MAX = 1.0
 MOTION_TILT_VAR_RAD2 = math.radians(5.0) ** 2
 MOTION_YAW_VAR_RAD2 = math.radians(10.0) ** 2
@@ -150,7 +150,10 @@ class Estimation:
         self.mag_seen = False
         self.yaw_gsf = YawGsf()
         self._gsf_ahrs = TiltAhrs()
-        self._motion_tilt = MotionTilt()  # a start in motion: the attitude from GPS velocity
+        # a start in motion: the attitude from GPS velocity, for an estimator that can be
+        # set (the report's filters cannot: nothing to collect for them)
+        can_set = hasattr(self.estimator, "set_attitude")
+        self._motion_tilt: MotionTilt | None = MotionTilt() if can_set else None
         self.heading_from_gps = False  # the estimator's heading was set from yaw_gsf
         self._resets_at_heading: int | None = None  # the INS's velocity resets then
         self.gps_delay_s = gps_delay_s
@@ -356,7 +359,7 @@ class Estimation:
             return None
         if not self.mag_seen:
             self._gsf_step(gyro, accel, dt_s, time_us)
-            if not self.heading_from_gps and not self.rest_at_start:
+            if self._aligning_in_motion():
                 self._motion_tilt.add_imu(time_us, gyro, accel, dt_s)
         return self.att
 
@@ -364,7 +367,7 @@ class Estimation:
         """A GPS fix for the attitude: the GPS heading filter (no magnetometer) and the
         INS's velocity (ins.py), once the heading is known."""
         if not self.mag_seen:
-            if not self.heading_from_gps and not self.rest_at_start:
+            if self._aligning_in_motion():
                 self._motion_tilt.add_gps(gps.time_us - self._gsf_delay_us, gps.vel_ned_mps)
                 self._align_in_motion(gps)
             self._gsf_gps(gps)
@@ -372,24 +375,27 @@ class Estimation:
         if fuse is not None and (self.mag_seen or self.heading_from_gps):
             fuse(gps.vel_ned_mps, math.nan, self.gps_delay_s)
 
+    def _aligning_in_motion(self) -> bool:
+        """Whether motion_tilt is collecting: a start in motion, no heading yet."""
+        return (self._motion_tilt is not None and not self.heading_from_gps
+                and not self.rest_at_start)  # fmt: skip
+
     def _align_in_motion(self, gps: GpsReading) -> None:
         """A start in motion without a magnetometer: the whole attitude, heading and
         tilt, from the GPS velocity once the manoeuvres make it observable
         (motion_tilt.wahba), and the position filter's velocity from the fix."""
-        set_attitude = getattr(self.estimator, "set_attitude", None)
-        if set_attitude is None:  # the report's filters: the heading filter's way only
-            return
         solved = self._motion_tilt.wahba()
         if solved is None or solved[2] > MOTION_YAW_SENSITIVITY_MAX:
             return
         rot, residual_mps, _ = solved
         q = rot.as_quat()
-        set_attitude((float(q[3]), float(q[0]), float(q[1]), float(q[2])),
-                     MOTION_TILT_VAR_RAD2, MOTION_YAW_VAR_RAD2)  # fmt: skip
+        self.estimator.set_attitude((float(q[3]), float(q[0]), float(q[1]), float(q[2])),
+                                    MOTION_TILT_VAR_RAD2, MOTION_YAW_VAR_RAD2)  # fmt: skip
         yaw_deg = math.degrees(rot.as_euler("ZYX")[0]) % 360.0
         self.say(f"attitude from GPS velocity in motion: heading {yaw_deg:.1f} deg "
                  f"(fit {residual_mps:.2f} m/s)")  # fmt: skip
         self.heading_from_gps = True
+        self._motion_tilt = None  # done: its 3 s of samples are not needed again
         self._resets_at_heading = getattr(self.estimator, "velocity_resets", None)
         vn, ve, _ = gps.vel_ned_mps
         self.kf.reset_horizontal_velocity(gps.time_us, (vn, ve), GSF_VEL_SIGMA_MPS,

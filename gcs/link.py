@@ -456,8 +456,8 @@ class Link:
 
         ``achieved``: whether the vehicle's own telemetry (its HEARTBEAT) shows the
         command carried out; asked after each try that got no answer, since on a lossy
-        link the ACK can be lost when the command was not (20 % each way: 0.36^5 of
-        commands get no answer in five tries, though most were done)."""
+        link an ACK can be lost while its command went through (20 % each way: 0.36^5 of
+        commands get no answer in five tries, though most of them were carried out)."""
         if len(params) > 7:
             raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
         values = [float(p) for p in params] + [0.0] * (7 - len(params))
@@ -535,11 +535,7 @@ class Link:
             MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
         )
         self.command_long(mavlink2.MAV_CMD_DO_SET_MODE, base_mode, SETTABLE_MODES[key],
-                          achieved=lambda: self._custom_mode() == SETTABLE_MODES[key])  # fmt: skip
-
-    def _custom_mode(self) -> int | None:
-        heartbeat = self.latest.get("HEARTBEAT")
-        return None if heartbeat is None else heartbeat.custom_mode
+                          achieved=lambda: self.mode == key)  # fmt: skip
 
     def takeoff(self, alt_m: float) -> None:
         """GUIDED, then NAV_TAKEOFF to `alt_m` above home (the ArduPilot way)."""
