@@ -12,8 +12,13 @@ CC BY 4.0), one path folder:
   "ground truth". The two files' clocks differ by a lag per path (DJI at GT time t is
   the IMU at t + lag): estimated here by matching the rotation rate the DJI attitude
   shows over each 0.1 s to the gyro's over the same interval (the magnitude, which the
-  mounting does not change), on a 5 ms grid over [-1, 1.5] s; GT times are moved by it,
-  and the output states it.
+  mounting does not change; each gyro sample taken over the period that ends at its
+  time, as the estimators integrate it), on a 5 ms grid over [-1, 1.5] s, then 1 ms
+  about its best; GT times are moved by it, and the output states it. Measured
+  0.054-0.681 s on the 13 Horizontal paths. A check that does not use it: the Xsens
+  sensor's own orientation (``Euler_X/Y/Z``) comes closest to DJI's at this lag on every
+  path (a 10 ms scan of +-0.1 s): 0.29 deg tilt RMSE mean after alignment and 5 s, 0.65
+  at the 8 ms later lag that integrating each sample forward gave.
   The RTK position has a latency of its own: its horizontal acceleration (second
   difference) is matched to the accelerometer's, turned into NED by the DJI attitude
   and averaged over 0.1 s (correlation over a 5 ms grid of [-0.3, 0.3] s); measured
@@ -69,6 +74,7 @@ QDR_GPS_DELAY_S = 0.1
 # profiles) define it, of both errors; 1 m per axis is 1.48 m of eph, not 1
 QDR_GPS_EPH_M = math.sqrt(2.0 * (QDR_GPS_ERROR_M**2 + QDR_GPS_WHITE_M**2))
 LAG_GRID_S = np.arange(-1.0, 1.5 + 1e-9, 0.005)
+LAG_FINE_S = np.arange(-0.005, 0.005 + 1e-9, 0.001)  # about the coarse grid's best
 EUROC_LEVEL_S = 1.0
 R_NED_FROM_ZUP = Rotation.from_euler("x", 180.0, degrees=True)
 
@@ -112,23 +118,25 @@ def estimate_lag_s(imu_t_s, gyro_rad_s, ref_t_s, ref_rot: Rotation) -> float:
     ok = dt > 1e-3
     rate_ref = steps.magnitude()[ok] / dt[ok]
     t0, t1 = ref_t_s[:-1][ok], ref_t_s[1:][ok]
-    # the integral of the gyro, to average it over any interval by two interpolations
-    cum = np.vstack([np.zeros(3), np.cumsum(gyro_rad_s[:-1] * np.diff(imu_t_s)[:, None], 0)])
-    best, best_cost = 0.0, math.inf
-    for lag in LAG_GRID_S:
+    # the integral of the gyro, to average it over any interval by two interpolations;
+    # each sample over the interval that ends at its time, as the estimators integrate it
+    # (the sample before it would put the lag one IMU period, 8 ms at 120 Hz, late)
+    cum = np.vstack([np.zeros(3), np.cumsum(gyro_rad_s[1:] * np.diff(imu_t_s)[:, None], 0)])
+
+    def cost(lag: float) -> float:
         a, b = t0 + lag, t1 + lag
         inside = (a >= imu_t_s[0]) & (b <= imu_t_s[-1])
         if inside.sum() < 20:
-            continue
+            return math.inf
         delta = np.column_stack(
             [np.interp(b[inside], imu_t_s, cum[:, k]) - np.interp(a[inside], imu_t_s, cum[:, k])
              for k in range(3)]
         )  # fmt: skip
         rate = np.linalg.norm(delta, axis=1) / (b[inside] - a[inside])
-        cost = float(np.mean((rate - rate_ref[inside]) ** 2))
-        if cost < best_cost:
-            best, best_cost = float(lag), cost
-    return best
+        return float(np.mean((rate - rate_ref[inside]) ** 2))
+
+    coarse = min(LAG_GRID_S, key=cost)
+    return float(min(coarse + LAG_FINE_S, key=cost))
 
 
 POSITION_LAG_GRID_S = np.arange(-0.3, 0.3 + 1e-9, 0.005)

@@ -88,8 +88,8 @@ def _attitude_errors(log, trace, ref):
     ref_q = np.asarray(ref["quat_wxyz"], dtype=float)
     keep = np.isfinite(ref_q).all(axis=1)
     keep &= (ref.time_us >= trace.t_us[0]) & (ref.time_us <= trace.t_us[-1])
-    i = np.searchsorted(trace.t_us, ref.time_us[keep], side="right") - 1
-    ours, theirs = trace.quat_wxyz[i], ref_q[keep]
+    ours = replay_real.quat_at(trace.t_us, trace.quat_wxyz, ref.time_us[keep])
+    theirs = ref_q[keep]
     finite = np.isfinite(ours).all(axis=1)
     t_s = _t_s(log, ref.time_us[keep])[finite]
     z = [0.0, 0.0, 1.0]

@@ -152,6 +152,24 @@ def run_estimation(log: FlightLog, estimator: str, gps_profile: str, *, progress
                  est.kf.origin, est)  # fmt: skip
 
 
+def quat_at(t_us: np.ndarray, quat_wxyz: np.ndarray, at_us: np.ndarray) -> np.ndarray:
+    """Our attitude at the reference's times (each within our first and last), between
+    the two IMU steps either side (normalised linear interpolation: slerp to far under
+    0.01 deg over one IMU period). The step before alone would compare an estimate up to
+    one IMU period old: on the qdr paths, at 200-300 deg/s, tenths of a degree."""
+    if len(t_us) < 2:
+        return np.repeat(quat_wxyz[:1], len(at_us), axis=0)
+    hi = np.clip(np.searchsorted(t_us, at_us, side="left"), 1, len(t_us) - 1)
+    lo = hi - 1
+    span = (t_us[hi] - t_us[lo]).astype(float)
+    frac = np.divide((at_us - t_us[lo]).astype(float), span, out=np.zeros(len(at_us)),
+                     where=span > 0)[:, None]  # fmt: skip
+    q0, q1 = quat_wxyz[lo], quat_wxyz[hi]
+    q1 = np.where(np.einsum("ij,ij->i", q0, q1)[:, None] < 0, -q1, q1)  # the same hemisphere
+    q = (1.0 - frac) * q0 + frac * q1
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
 def _down_axis(q) -> np.ndarray:
     """Body z in NED, (N, 3), of (N, 4) quaternions w, x, y, z (third column of R)."""
     w, x, y, z = q.T
@@ -226,7 +244,7 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     inside, window = airborne(log, ref.time_us, window_us)
     keep &= inside & np.isfinite(np.asarray(ref["quat_wxyz"], float)).all(axis=1)
     ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
-    ours = trace.quat_wxyz[np.searchsorted(trace.t_us, ref_t, side="right") - 1]
+    ours = quat_at(trace.t_us, trace.quat_wxyz, ref_t)
     finite = np.isfinite(ours).all(axis=1)
     cos = np.clip(np.einsum("ij,ij->i", _down_axis(ours), _down_axis(ref_q)), -1.0, 1.0)
     tilt = np.degrees(np.arccos(cos))[finite]
