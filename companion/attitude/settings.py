@@ -61,7 +61,17 @@ DEFAULT_ESTIMATOR = "ins"
 # EKF 23.3 deg, preset 1.43, this 1.31 (VQF 1.29; per trial 0.82-1.21x VQF); simulated
 # flights, tilt RMSE: seed aggressive 1.46 -> 1.36 deg, modern survey 0.28 -> 0.28. The
 # initial bias variance is set at start-up (calibrated at rest or not).
-EKF = EkfParams(accel_lowpass_tau_s=2.0, bias_from_accel_in_motion=True, attitude_psd=1e-6)
+# Not calibrated (a start in motion): the residual switch-on bias of a gyro calibrated
+# once (in the factory or a stored calibration), (2.5 deg/s)^2, ArduPilot EKF2/EKF3's
+# InitialGyroBiasUncertainty, where the report's 6 deg/s (EkfParams' (0.1 rad/s)^2, as
+# PX4's EKF2_GBIAS_INIT) is a raw gyro never calibrated. The qdr Xsens (factory
+# calibrated) measures 0.5-0.8 deg/s per axis (../shared/data/real/README.md); with
+# 0.1 rad/s the filter spent the first 10 s of each qdr path trading tilt and heading
+# errors for bias (bias z out to -3 deg/s, heading 12 deg off on path 2): tilt 1.36 deg
+# mean after alignment, with this 1.16 (bench/real_flights.py, 2026-12-17).
+UNCALIBRATED_BIAS_VAR = math.radians(2.5) ** 2
+EKF = EkfParams(accel_lowpass_tau_s=2.0, bias_from_accel_in_motion=True, attitude_psd=1e-6,
+                initial_bias_var=UNCALIBRATED_BIAS_VAR)  # fmt: skip
 
 # Gyro bias variance after a rest calibration: (0.5 deg/s)^2 (the 2 s mean's own error
 # is 0.004 deg/s; the rest is temperature drift). With the uncalibrated (0.1 rad/s)^2
