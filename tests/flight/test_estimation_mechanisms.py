@@ -178,3 +178,47 @@ def test_the_ins_fuses_a_late_velocity_at_the_time_it_was_measured():
     rms = lambda e: float(np.sqrt(np.mean(e[500:] ** 2)))  # noqa: E731
     assert rms(known) < 1.0
     assert rms(ignored) > 2.0 * rms(known)
+
+
+def _fly_lever_arm(lever_var_m2: float, lever_m=(0.0, 0.1, -0.3)):
+    """The INS on a rocking vehicle (rates up to 2 rad/s) whose receiver sits ``lever_m``
+    from the IMU (body frame): the receiver's velocity is the IMU's plus R (w x l)."""
+    lever = np.array(lever_m)
+
+    def omega(t):
+        return (2.0 * math.sin(2.1 * t), 1.6 * math.sin(1.7 * t + 1.0), 1.2 * math.sin(1.1 * t))
+
+    def accel_ned(t):
+        return (2.0 * math.sin(0.9 * t), 2.0 * math.cos(0.7 * t), 0.0)
+
+    def vel_ned(t):  # the IMU's: the integral of accel_ned
+        return np.array([-(2.0 / 0.9) * math.cos(0.9 * t), (2.0 / 0.7) * math.sin(0.7 * t), 0.0])
+
+    stream = make_stream(seed=5, duration_s=60, rate_hz=100, omega=omega, accel_ned=accel_ned,
+                         accel_sigma=0.3)  # fmt: skip
+    extra = dict(FLIGHT_ESTIMATOR_PARAMS["ins"], initial_bias_var=math.radians(0.5) ** 2,
+                 initial_angle_var_rad2=math.radians(2.0) ** 2,
+                 initial_lever_var_m2=lever_var_m2)  # fmt: skip
+    est = make_estimator("ins", initial_quat_wxyz=tuple(stream.quat[0]),
+                         declination_rad=math.atan2(MAG_NED[1], MAG_NED[0]), **extra)  # fmt: skip
+    rng = np.random.default_rng(3)
+    tilt = []
+    for k in range(len(stream.gyro)):
+        t = (k + 1) * stream.dt_s
+        o = est.update(stream.gyro[k], stream.accel[k], stream.mag[k], dt_s=stream.dt_s)
+        if k % 20 == 0:  # 5 Hz
+            r = quat_to_rotmat(stream.quat[k])
+            v = vel_ned(t) + r @ np.cross(omega(t), lever) + 0.1 * rng.standard_normal(3)
+            est.update_gps_velocity(tuple(v), 0.1, 0.0)
+        tilt.append(tilt_error_deg(o.quat_wxyz, stream.quat[k]))
+    tilt_rms = float(np.sqrt(np.mean(np.array(tilt)[1000:] ** 2)))  # after 10 s
+    return tilt_rms, est
+
+
+def test_the_ins_learns_where_the_receiver_sits_and_its_tilt_is_better_for_it():
+    learnt, est = _fly_lever_arm(0.2**2)
+    assert np.abs(est.lever_m - [0.0, 0.1, -0.3]).max() < 0.02  # measured 6 mm
+    assert est.velocity_rejected == 0
+    held_at_zero, est0 = _fly_lever_arm(1e-12)  # the lever arm not estimated
+    assert np.abs(est0.lever_m).max() < 0.05
+    assert learnt < 0.3 and learnt < 0.75 * held_at_zero  # measured 0.22 and 0.36 deg
