@@ -39,8 +39,9 @@ from companion.attitude.static_kf import StaticKfParams
 # attitude (BROAD 1.31 deg total against VQF's 1.29; the real PX4 flight, which has no
 # GPS fix, 1.72 deg tilt), and with GPS its tilt comes through the velocity, where the
 # EKF's gravity reference needed the GPS acceleration differenced: on the real qdr
-# paths (degraded RTK GPS, bench/real_flights.py) 1.4 deg after alignment against the
-# EKF's 10-18 (2026-12-17, with the in-motion alignment of companion.estimation);
+# paths (degraded RTK GPS, bench/real_flights.py) 1.00 deg after alignment against the
+# EKF's 6-11 (2026-12-17, with the in-motion alignment of companion.estimation and the
+# lever arm learnt);
 # quad-sitl run's default survey 0.25/0.25/0.42 deg roll/pitch/yaw (2026-12-16;
 # docs/COMPANION.md has the table). The EKF was the default before
 # (survey 0.17/0.29/0.23 deg), cf1 before it (0.62/0.52/1.36). It was held back for a day
