@@ -99,16 +99,15 @@ QDR = SHARED / "data" / "real" / "qdr"
 
 
 @pytest.mark.skipif(not QDR.is_dir(), reason="no qdr data")
-@pytest.mark.parametrize(
-    "path", ["Horizontal/path_2", "Horizontal/path_10", "Horizontal/path_11", "Horizontal/path_12"]
-)
+@pytest.mark.parametrize("path", [f"Horizontal/path_{n}" for n in (2, 6, 10, 11, 12)])
 def test_qdr_horizontal_tilt_on_the_degraded_gps(path, tmp_path):
     # the companion's default over a whole lively path (18-20 s, no magnetometer, no
     # rest at start), the RTK track degraded to a late 5 Hz GPS; issue 21: <= 2 deg on
     # each path after a constant alignment and 5 s, and the filter's horizontal error
     # no worse than raw GPS's. Path 10 failed that (1.17 m against 1.07) until the
     # position filter's velocity was reset when the heading is turned; path 12 the tilt
-    # (2.96 deg) until the start in motion was aligned on GPS velocity (motion_tilt)
+    # (2.96 deg) until the start in motion was aligned on GPS velocity (motion_tilt);
+    # path 6, the worst, the tilt (2.8 deg) until the INS learnt its lever arm
     from logs.importing import convert
     from logs.reader import read_log
     from logs.replay_real import TOPICS, replay_real
@@ -117,8 +116,9 @@ def test_qdr_horizontal_tilt_on_the_degraded_gps(path, tmp_path):
     convert(QDR / path, out)
     r = replay_real(read_log(out, topics=TOPICS))
     assert not r.diverged
-    assert r.tilt_rmse_aligned_deg <= 2.0, r  # measured 1.53 (path 2), 0.76, 0.62, 1.38 (12)
-    assert r.h_rmse_m <= r.gps_h_rmse_m, r  # 1.37 / 1.71 m, 0.66 / 1.07, 1.04 / 1.42, 2.82 / 3.00
+    assert r.tilt_rmse_aligned_deg <= 2.0, r  # measured 1.18 (path 2), 1.94, 0.53, 0.61, 1.07
+    assert r.h_rmse_m <= r.gps_h_rmse_m, r  # 1.36 / 1.71 m, 1.39 / 1.63, 0.66 / 1.07,
+    # 1.03 / 1.42, 2.82 / 3.00
 
 
 @pytest.mark.skipif(not QDR.is_dir(), reason="no qdr data")
