@@ -62,6 +62,15 @@ DEFAULT_ESTIMATOR = "ins"
 # EKF 23.3 deg, preset 1.43, this 1.31 (VQF 1.29; per trial 0.82-1.21x VQF); simulated
 # flights, tilt RMSE: seed aggressive 1.46 -> 1.36 deg, modern survey 0.28 -> 0.28. The
 # initial bias variance is set at start-up (calibrated at rest or not).
+# The adaptive R follows the innovations' power over 1 s (accel_adaptive_tau_s; was 2 s):
+# a hand's or a vehicle's manoeuvre reverses within about a second, and over 2 s the R
+# kept the weight of the last one for the next. Measured 2026-12-17 (bench/estimators.py,
+# the same run of each): BROAD mean total 1.312 -> 1.281 deg (VQF 1.287), worst trial
+# 1.21 -> 1.18x VQF (fast translation), trial 10 (slow translation) 0.97 -> 1.00x;
+# simulated flights, tilt: seed survey 1.137 -> 1.114, seed aggressive 1.302 -> 1.263,
+# modern survey 0.324 -> 0.325, modern aggressive 0.259 -> 0.246; the PX4 flight and the
+# qdr paths unchanged (1.72, 1.00). Shorter still trades one kind of motion for another
+# (0.5 s: BROAD 1.249, but slow translation 1.04x), so it was left at 1 s.
 # Not calibrated (a start in motion): the residual switch-on bias of a gyro calibrated
 # once (in the factory or a stored calibration), (2.5 deg/s)^2, ArduPilot EKF2/EKF3's
 # InitialGyroBiasUncertainty, where the report's 6 deg/s (EkfParams' (0.1 rad/s)^2, as
@@ -72,7 +81,7 @@ DEFAULT_ESTIMATOR = "ins"
 # mean after alignment, with this 1.16 (bench/real_flights.py, 2026-12-17).
 UNCALIBRATED_BIAS_VAR = math.radians(2.5) ** 2
 EKF = EkfParams(accel_lowpass_tau_s=2.0, bias_from_accel_in_motion=True, attitude_psd=1e-6,
-                initial_bias_var=UNCALIBRATED_BIAS_VAR)  # fmt: skip
+                accel_adaptive_tau_s=1.0, initial_bias_var=UNCALIBRATED_BIAS_VAR)  # fmt: skip
 
 # Gyro bias variance after a rest calibration: (0.5 deg/s)^2 (the 2 s mean's own error
 # is 0.004 deg/s; the rest is temperature drift). With the uncalibrated (0.1 rad/s)^2

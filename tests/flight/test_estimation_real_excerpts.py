@@ -35,11 +35,13 @@ def _broad_excerpt(trial: str, move_s: float):
 )
 def test_broad_excerpt_the_default_estimator_against_vqf(trial):
     # BROAD's metric (total error, heading included) over 40 s of the movement phase:
-    # no trial worse than 1.2x VQF, none over 20 deg
+    # no trial worse than 1.2x VQF, none over 20 deg. The target is the benchmark's,
+    # over whole trials (bench/estimators.py: trial 30 1.03x, the worst 1.18x); on this
+    # 40 s excerpt trial 30 is still over it
     ours, vqf = _broad_excerpt(trial, 40.0)
     assert ours["total_rmse_deg"] < 20.0
     ratio = ours["total_rmse_deg"] / vqf["total_rmse_deg"]
-    assert ratio <= 1.5, (ours, vqf)  # today's figures hold (measured 1.30 and 0.88)
+    assert ratio <= 1.5, (ours, vqf)  # today's figures hold (measured 1.22 and 0.82)
     if ratio > 1.2:
         pytest.xfail(f"target 1.2x VQF not met on trial {trial[:2]}: {ratio:.2f}x")
 
