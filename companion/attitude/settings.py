@@ -36,7 +36,7 @@ from companion.attitude.static_kf import StaticKfParams
 # The default estimator of the companion, of quad-logs replay, quad-sitl and the
 # benchmarks: written here once (companion.attitude re-exports it). "ins", the EKF with
 # the velocity in its state (ins.py): without GPS it is the EKF, bit for bit in its
-# attitude (BROAD 1.31 deg total against VQF's 1.29; the real PX4 flight, which has no
+# attitude (BROAD 1.28 deg total against VQF's 1.29; the real PX4 flight, which has no
 # GPS fix, 1.72 deg tilt), and with GPS its tilt comes through the velocity, where the
 # EKF's gravity reference needed the GPS acceleration differenced: on the real qdr
 # paths (degraded RTK GPS, bench/real_flights.py) 1.00 deg after alignment against the
