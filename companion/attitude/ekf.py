@@ -99,12 +99,36 @@ def attitude_error_from_bias(dbias, rot_u, u, dt):
 
 
 def process_jacobian(rot_u, u, dt) -> np.ndarray:
-    """A of (5.20) for the error state [dtheta, db], by complex step (5.26):
-    [[d dtheta+/d dtheta, d dtheta+/d db], [0, I]] (the bias is a random walk)."""
-    a = EYE6.copy()
-    a[:3, :3] = complex_step_jacobian(lambda e: attitude_error_after_step(e, rot_u), ZERO3)
-    a[:3, 3:] = complex_step_jacobian(lambda e: attitude_error_from_bias(e, rot_u, u, dt), ZERO3)
-    return a
+    """A of (5.20) for the error state [dtheta, db]:
+    [[d dtheta+/d dtheta, d dtheta+/d db], [0, I]] (the bias is a random walk), in
+    closed form: d dtheta+/d dtheta = Exp(u)^T, and d dtheta+/d db = -J_r(u) dt with the
+    right Jacobian of SO(3), J_r(u) = I - (1 - cos a)/a^2 [u]x + (a - sin a)/a^3 [u]x^2,
+    a = |u|. The report takes both by complex step (5.26) of attitude_error_after_step
+    and attitude_error_from_bias; tests/unit/test_attitude_complex_step.py holds the
+    two equal to 1e-12. Closed form, because the complex step's six evaluations of
+    complex quaternion products were a third of the EKF's time per sample."""
+    w, x, y, z = rot_u
+    ux, uy, uz = u
+    a2 = ux * ux + uy * uy + uz * uz
+    if a2 < 1e-12:  # the series, to well below double precision at these angles
+        c1, c2 = 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
+    else:
+        ang = math.sqrt(a2)
+        c1, c2 = (1.0 - math.cos(ang)) / a2, (ang - math.sin(ang)) / (a2 * ang)
+    # [u]x^2 = u u^T - a2 I
+    m = np.array((
+        (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y), 0, 0, 0),
+        (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x), 0, 0, 0),
+        (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y), 0, 0, 0),
+        (0, 0, 0, 1, 0, 0), (0, 0, 0, 0, 1, 0), (0, 0, 0, 0, 0, 1),
+    ), dtype=float)  # fmt: skip
+    jr = (
+        (1 + c2 * (ux * ux - a2), c1 * uz + c2 * ux * uy, -c1 * uy + c2 * ux * uz),
+        (-c1 * uz + c2 * ux * uy, 1 + c2 * (uy * uy - a2), c1 * ux + c2 * uy * uz),
+        (c1 * uy + c2 * ux * uz, -c1 * ux + c2 * uy * uz, 1 + c2 * (uz * uz - a2)),
+    )
+    m[:3, 3:] = np.array(jr) * -dt
+    return m
 
 
 def gravity_direction(dx, q):

@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from companion.attitude.complex_step import atan2_cs, complex_step_jacobian
-from companion.attitude.ekf import field_azimuth, gravity_direction, process_jacobian
+from companion.attitude.ekf import (
+    attitude_error_after_step,
+    attitude_error_from_bias,
+    field_azimuth,
+    gravity_direction,
+    process_jacobian,
+)
 from companion.attitude.rotations import (
     down_in_body,
     expm_s,
@@ -84,6 +90,20 @@ def test_ekf_process_jacobian_matches_analytic_rotation_and_right_jacobian():
     )
     assert np.allclose(a[:3, 3:], -right_jacobian * dt, atol=1e-12, rtol=0)
     assert np.array_equal(a[3:, 3:], np.eye(3)) and not a[3:, :3].any()
+
+
+@pytest.mark.parametrize("rate_rad_s", [(1.2, -0.7, 2.5), (1e-7, 2e-7, -1e-7), (30.0, 5.0, -12.0)])
+def test_ekf_process_jacobian_in_closed_form_equals_the_reports_complex_step(rate_rad_s):
+    # the report's way (5.20, 5.26): complex step of the attitude error after one step
+    dt = 0.004
+    u = tuple(np.array(rate_rad_s) * dt)
+    rot_u = quat_exp(*u)
+    zero = (0.0, 0.0, 0.0)
+    a = process_jacobian(rot_u, u, dt)
+    by_step = complex_step_jacobian(lambda e: attitude_error_after_step(e, rot_u), zero)
+    from_bias = complex_step_jacobian(lambda e: attitude_error_from_bias(e, rot_u, u, dt), zero)
+    assert np.allclose(a[:3, :3], by_step, atol=1e-12, rtol=0)
+    assert np.allclose(a[:3, 3:], from_bias, atol=1e-12, rtol=0)
 
 
 def test_ekf_accelerometer_jacobian_is_minus_skew_of_the_down_axis():
