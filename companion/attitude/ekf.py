@@ -20,9 +20,11 @@ Measurements (5.17), (5.19), each with the gain (5.10) and covariance update (5.
   the heading holds on the gyro; each heading step is limited to
   mag_max_correction_rad_s, so the return from a disturbance is a glide, not a jump.
 
-The Jacobians A (5.20) and C (5.21) come from complex-step differentiation (5.26,
+The Jacobians C (5.21) come from complex-step differentiation (5.26,
 complex_step.complex_step_jacobian) of the functions below, written in complex-safe
-arithmetic; tests compare them with the analytic derivatives.
+arithmetic; A (5.20) is in closed form (process_jacobian: the complex step of the
+report's functions, attitude_error_after_step and attitude_error_from_bias, was a third
+of the time per sample). Tests hold each to the other and to the analytic derivatives.
 """
 
 from __future__ import annotations
@@ -414,7 +416,7 @@ class ExtendedKalmanFilter(AttitudeEstimator):
             q, b, cov = self._q, self._b, self._p
         else:
             q, b = self._q, self._b
-            # predict (5.18), A by complex step (5.20)
+            # predict (5.18), A (5.20) in closed form (process_jacobian)
             u = ((gyro[0] - b[0]) * dt, (gyro[1] - b[1]) * dt, (gyro[2] - b[2]) * dt)
             rot_u = quat_exp(*u)
             a = process_jacobian(rot_u, u, dt)
