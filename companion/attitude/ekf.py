@@ -53,6 +53,7 @@ from companion.attitude.rotations import (
     quat_from_euler,
     quat_multiply,
     quat_normalize,
+    quat_to_rotmat,
     tilt_from_accel,
     wrap_pi,
 )
@@ -109,7 +110,6 @@ def process_jacobian(rot_u, u, dt) -> np.ndarray:
     and attitude_error_from_bias; tests/unit/test_attitude_complex_step.py holds the
     two equal to 1e-12. Closed form, because the complex step's six evaluations of
     complex quaternion products were a third of the EKF's time per sample."""
-    w, x, y, z = rot_u
     ux, uy, uz = u
     a2 = ux * ux + uy * uy + uz * uz
     if a2 < 1e-12:  # the series, to well below double precision at these angles
@@ -117,13 +117,9 @@ def process_jacobian(rot_u, u, dt) -> np.ndarray:
     else:
         ang = math.sqrt(a2)
         c1, c2 = (1.0 - math.cos(ang)) / a2, (ang - math.sin(ang)) / (a2 * ang)
+    m = EYE6.copy()
+    m[:3, :3] = quat_to_rotmat(rot_u).T  # Exp(u)^T
     # [u]x^2 = u u^T - a2 I
-    m = np.array((
-        (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y), 0, 0, 0),
-        (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x), 0, 0, 0),
-        (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y), 0, 0, 0),
-        (0, 0, 0, 1, 0, 0), (0, 0, 0, 0, 1, 0), (0, 0, 0, 0, 0, 1),
-    ), dtype=float)  # fmt: skip
     jr = (
         (1 + c2 * (ux * ux - a2), c1 * uz + c2 * ux * uy, -c1 * uy + c2 * ux * uz),
         (-c1 * uz + c2 * ux * uy, 1 + c2 * (uy * uy - a2), c1 * ux + c2 * uy * uz),

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.attitude.ekf import EkfParams, ExtendedKalmanFilter
-from companion.attitude.rotations import down_in_body, quat_to_rotmat
+from companion.attitude.rotations import down_in_body, quat_to_rotmat, skew_s
 
 CHI2_3DOF_P999 = 16.27
 HISTORY_S = 0.5  # the longest receiver delay the velocity history covers
@@ -102,11 +102,6 @@ class InsParams(EkfParams):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if self.gps_vel_reset_after < 1:
             raise ValueError(f"gps_vel_reset_after must be >= 1, got {self.gps_vel_reset_after}")
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    """[w]x: w x v = [w]x v."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 class GpsAidedInsEkf(ExtendedKalmanFilter):
@@ -160,7 +155,7 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         f = np.asarray(accel, float)
         phi = _EYE12.copy()
         phi[:6, :6] = a6
-        phi[6:9, :3] = -(r @ _skew(f)) * dt  # d(dv) / d(dtheta)
+        phi[6:9, :3] = (r @ skew_s(*f)) * dt  # d(dv) / d(dtheta) = -R [f]x dt, S = -[.]x
         cov = phi @ self._p @ phi.T
         cov[:6, :6] += self._process_noise(dt)
         cov[_VEL_DIAG] += p.vel_psd_m2_s3 * dt
@@ -193,14 +188,12 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         sigma = max(sigma_mps if math.isfinite(sigma_mps) else 0.0, p.gps_vel_floor_mps)
         if not self.aided:
             self._start_aiding()
-        if self._v is None:
-            self._reset_velocity(z + self._lever_velocity(quat_to_rotmat(self._q), self._rate),
-                                 sigma)  # fmt: skip
+        if self._v is None:  # (the lever arm is still 0: it is learnt from velocities)
+            self._reset_velocity(z, sigma)
             return True
-        entry = (self._t_s, self._v - self._shift, quat_to_rotmat(self._q), self._rate)
-        for entry in reversed(self._history):  # the newest at or before the measured time
-            if entry[0] <= self._t_s - delay_s:
-                break
+        # the newest at or before the measured time, else the oldest (never empty here)
+        hist = self._history
+        entry = next((e for e in reversed(hist) if e[0] <= self._t_s - delay_s), hist[0])
         then, r_then, rate_then = entry[1] + self._shift, entry[2], entry[3]
         # the receiver moves with the IMU plus the rotation about it: z = v + R (w x l)
         lever = self.lever_m
@@ -208,8 +201,8 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         y = z - then - r_then @ arm
         h = np.zeros((3, 12))
         h[:, 6:9] = np.eye(3)
-        h[:, 9:] = r_then @ _skew(rate_then)  # d(R (w x l)) / dl
-        h[:, :3] = -(r_then @ _skew(arm))  # d(R Exp(dtheta) (w x l)) / dtheta
+        h[:, 9:] = -(r_then @ skew_s(*rate_then))  # d(R (w x l)) / dl = R [w]x
+        h[:, :3] = r_then @ skew_s(*arm)  # d(R Exp(dtheta) (w x l)) / dtheta = -R [w x l]x
         cov = self._p
         ph = cov @ h.T
         s = h @ ph + np.eye(3) * sigma**2
@@ -238,10 +231,6 @@ class GpsAidedInsEkf(ExtendedKalmanFilter):
         horizontal = np.eye(3) - np.outer(d, d)
         tilt_var = self._tilt_var(self._p, self._q)
         self._p[:3, :3] += max(0.0, self.params.aiding_tilt_var_rad2 - tilt_var) * horizontal
-
-    def _lever_velocity(self, r: np.ndarray, rate: np.ndarray) -> np.ndarray:
-        """The IMU's velocity less the receiver's: -R (w x l)."""
-        return -(r @ np.cross(rate, self.lever_m))
 
     def _reset_velocity(self, v: np.ndarray, sigma: float) -> None:
         self._v = np.array(v, float)

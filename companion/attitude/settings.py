@@ -78,7 +78,7 @@ DEFAULT_ESTIMATOR = "ins"
 # calibrated) measures 0.5-0.8 deg/s per axis (../shared/data/real/README.md); with
 # 0.1 rad/s the filter spent the first 10 s of each qdr path trading tilt and heading
 # errors for bias (bias z out to -3 deg/s, heading 12 deg off on path 2): tilt 1.36 deg
-# mean after alignment, with this 1.16 (bench/real_flights.py, 2026-12-17).
+# mean after alignment, with this 1.14 (bench/real_flights.py, 2026-12-17).
 UNCALIBRATED_BIAS_VAR = math.radians(2.5) ** 2
 EKF = EkfParams(accel_lowpass_tau_s=2.0, bias_from_accel_in_motion=True, attitude_psd=1e-6,
                 accel_adaptive_tau_s=1.0, initial_bias_var=UNCALIBRATED_BIAS_VAR)  # fmt: skip
