@@ -22,8 +22,11 @@ without one is compared throughout):
   geodetic position and the log has GPS; else null);
 - ``diverged``: a non-finite estimate, a tilt error above DIVERGED_TILT_DEG, or a filter
   position more than DIVERGED_H_M from the reference, at any compared time.
-Our estimate at a reference time is the last one at or before it (the IMU runs at
-100-250 Hz, the references at 10-100 Hz).
+- ``dead_reckoned_mps`` and ``reference_dead_reckoned_mps``: the horizontal speed the
+  logged specific force integrates to over the compared times, rotated by our attitude
+  and by the reference's (dead_reckoned_mps): an attitude check that needs no truth.
+Our estimate at a reference time is interpolated between the IMU steps either side
+(quat_at; the IMU runs at 100-250 Hz, the references at 10-100 Hz).
 
 The GPS delay (the receiver's latency, which the GPS/INS filter takes off each fix's
 time) is the ``gps_delay_s`` the log's ``meta`` topic declares (an importer that knows
@@ -223,6 +226,8 @@ class RealReplay:
     gyro_bias_deg_s: list
     rejected: dict
     elapsed_s: float
+    dead_reckoned_mps: float | None = None
+    reference_dead_reckoned_mps: float | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -234,41 +239,15 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     estimator = estimator or DEFAULT_ESTIMATOR
     gps_profile = gps_profile or default_gps_profile()
     trace = run_estimation(log, estimator, gps_profile, progress=progress)
-    ref = log.topic("reference/attitude")
-    t0 = int(log.topic("sensors/imu").time_us[0])
-    keep = ref.time_us >= t0 + round((GYRO_CAL_S + CONVERGE_S) * 1e6)
-    keep &= ref.time_us >= (trace.t_us[0] if len(trace.t_us) else np.iinfo(np.int64).max)
-    # and not after the last IMU sample: our estimate would stand still there while the
-    # reference moves on (a reference clock moved by a lag runs past the IMU's end)
-    keep &= ref.time_us <= (trace.t_us[-1] if len(trace.t_us) else np.iinfo(np.int64).min)
-    inside, window = airborne(log, ref.time_us, window_us)
-    keep &= inside & np.isfinite(np.asarray(ref["quat_wxyz"], float)).all(axis=1)
-    ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
-    ours = quat_at(trace.t_us, trace.quat_wxyz, ref_t)
-    finite = np.isfinite(ours).all(axis=1)
-    cos = np.clip(np.einsum("ij,ij->i", _down_axis(ours), _down_axis(ref_q)), -1.0, 1.0)
-    tilt = np.degrees(np.arccos(cos))[finite]
-    tilt_aligned = _aligned_tilt_deg(ours[finite], ref_q[finite])
-    yaw_err = wrap_deg(_yaw_deg(ours) - _yaw_deg(ref_q))[finite]
-    offset = None
-    if len(yaw_err):
-        offset = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(yaw_err))))))
+    att = attitude_metrics(log, trace.t_us, trace.quat_wxyz, window_us)
     h_rmse, gps_rmse, h_err = _positions(log, trace, window_us)
-    diverged = bool((~finite).any() or (tilt > DIVERGED_TILT_DEG).any()
+    diverged = bool(att.pop("diverged")
                     or (h_err is not None and (h_err > DIVERGED_H_M).any()))  # fmt: skip
     est = trace.estimation
     return RealReplay(
         estimator=estimator,
         gps_profile=gps_profile,
-        reference=str(ref["source"][0]),
-        reference_kind=str(ref["kind"][0]),
-        window=window,
-        compared_samples=int(len(tilt)),
-        tilt_rmse_deg=_rmse(tilt),
-        tilt_rmse_aligned_deg=_rmse(tilt_aligned),
-        yaw_rmse_deg=_rmse(yaw_err),
-        yaw_rmse_offset_removed_deg=None if offset is None else _rmse(wrap_deg(yaw_err - offset)),
-        yaw_offset_deg=offset,
+        **att,
         h_rmse_m=h_rmse,
         gps_h_rmse_m=gps_rmse,
         diverged=diverged,
@@ -277,6 +256,67 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
         rejected=dict(est.rejected),
         elapsed_s=time.perf_counter() - start,
     )
+
+
+def attitude_metrics(log: FlightLog, t_us: np.ndarray, quat_wxyz: np.ndarray,
+                     window_us=None) -> dict:  # fmt: skip
+    """The attitude fields of RealReplay (reference .. yaw_offset_deg) and ``diverged``
+    (non-finite or tilt over DIVERGED_TILT_DEG) of an attitude series (body FRD -> NED,
+    at ``t_us``) against the log's reference, at the times the module docstring says.
+    Any estimator's series: the companion's, or an outside one such as VQF."""
+    ref = log.topic("reference/attitude")
+    t0 = int(log.topic("sensors/imu").time_us[0])
+    keep = ref.time_us >= t0 + round((GYRO_CAL_S + CONVERGE_S) * 1e6)
+    keep &= ref.time_us >= (t_us[0] if len(t_us) else np.iinfo(np.int64).max)
+    # and not after the last IMU sample: our estimate would stand still there while the
+    # reference moves on (a reference clock moved by a lag runs past the IMU's end)
+    keep &= ref.time_us <= (t_us[-1] if len(t_us) else np.iinfo(np.int64).min)
+    inside, window = airborne(log, ref.time_us, window_us)
+    keep &= inside & np.isfinite(np.asarray(ref["quat_wxyz"], float)).all(axis=1)
+    ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
+    ours = quat_at(t_us, quat_wxyz, ref_t)
+    finite = np.isfinite(ours).all(axis=1)
+    cos = np.clip(np.einsum("ij,ij->i", _down_axis(ours), _down_axis(ref_q)), -1.0, 1.0)
+    tilt = np.degrees(np.arccos(cos))[finite]
+    yaw_err = wrap_deg(_yaw_deg(ours) - _yaw_deg(ref_q))[finite]
+    offset = None
+    if len(yaw_err):
+        offset = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(yaw_err))))))
+    return {
+        "reference": str(ref["source"][0]),
+        "reference_kind": str(ref["kind"][0]),
+        "window": window,
+        "compared_samples": int(len(tilt)),
+        "tilt_rmse_deg": _rmse(tilt),
+        "tilt_rmse_aligned_deg": _rmse(_aligned_tilt_deg(ours[finite], ref_q[finite])),
+        "yaw_rmse_deg": _rmse(yaw_err),
+        "yaw_rmse_offset_removed_deg": None if offset is None
+        else _rmse(wrap_deg(yaw_err - offset)),
+        "yaw_offset_deg": offset,
+        "diverged": bool((~finite).any() or (tilt > DIVERGED_TILT_DEG).any()),
+        "dead_reckoned_mps": dead_reckoned_mps(log, t_us, quat_wxyz, ref_t),
+        "reference_dead_reckoned_mps": dead_reckoned_mps(log, ref.time_us[keep], ref_q, ref_t),
+    }  # fmt: skip
+
+
+def dead_reckoned_mps(log: FlightLog, t_us, quat_wxyz, span_us) -> float | None:
+    """Horizontal speed (m/s) that the log's specific force, rotated into NED by an
+    attitude series, integrates to from the first to the last of ``span_us`` (the compared
+    times): a check on an attitude that needs no reference. Each degree of tilt error adds
+    g sin(1 deg) = 0.17 m/s^2, so an attitude that is 2 deg off for 30 s shows 10 m/s
+    where the vehicle's own velocity changed by less: a vehicle that hovers, or one with
+    GPS, tells which attitude is the wrong one. None without two compared times."""
+    if len(span_us) < 2 or len(t_us) < 2:
+        return None
+    imu = log.topic("sensors/imu")
+    sel = (imu.time_us >= span_us[0]) & (imu.time_us <= span_us[-1])
+    at = imu.time_us[sel]
+    if len(at) < 2:
+        return None
+    q = quat_at(t_us, np.asarray(quat_wxyz, float), at)
+    force = Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(np.asarray(imu["accel_mps2"], float)[sel])
+    dt_s = np.diff(at) * 1e-6
+    return float(np.linalg.norm((force[1:, :2] * dt_s[:, None]).sum(axis=0)))
 
 
 def _aligned_tilt_deg(ours_wxyz: np.ndarray, ref_wxyz: np.ndarray) -> np.ndarray:
@@ -336,5 +376,8 @@ def format_real(r: RealReplay) -> str:
         f"{num(r.yaw_rmse_offset_removed_deg, 'deg')} without the constant offset "
         f"({num(r.yaw_offset_deg, 'deg')})",
         f"horizontal RMSE: filter {num(r.h_rmse_m, 'm')}, raw GPS {num(r.gps_h_rmse_m, 'm')}",
+        f"the accelerometer dead-reckoned over the compared times: with our attitude to "
+        f"{num(r.dead_reckoned_mps, 'm/s')}, with the reference's to "
+        f"{num(r.reference_dead_reckoned_mps, 'm/s')} of horizontal speed",
         f"diverged: {'yes' if r.diverged else 'no'}",
     ])  # fmt: skip
