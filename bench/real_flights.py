@@ -1,11 +1,15 @@
 """The companion's estimation on real data: every log in ../shared/data/real and the six
 BROAD trials, each attitude estimator, through ``quad-logs convert`` and ``replay``.
 
-    python bench/real_flights.py [--json FILE] [--estimators cf1,ekf] [--only TEXT]
+    python bench/real_flights.py [--json FILE] [--estimators cf1,ekf,vqf] [--only TEXT]
 
 Rows: one per (dataset, estimator) with the keys of ``quad-logs replay --json``
 (logs/replay_real.py): tilt RMSE, yaw RMSE with and without the constant heading
-offset, horizontal RMSE of the filter and of raw GPS (where there is GPS), diverged.
+offset, horizontal RMSE of the filter and of raw GPS (where there is GPS), the
+horizontal speed the accelerometer dead-reckons to with the estimate's attitude and with
+the reference's (``dr``, ``ref dr``: a hovering vehicle's attitude should give little),
+diverged. ``vqf``: VQF with its defaults (9D where the log has a magnetometer), the
+outside yardstick, scored by the same code (vqf_row).
 Datasets:
 - px4-*: the PX4 ULogs (reference: PX4 EKF2's own estimate, airborne by its land
   detector where the log has one);
@@ -38,13 +42,16 @@ if str(REPO) not in sys.path:
 
 from bench.estimators import BROAD_DIR, BROAD_TRIALS, SHARED, broad_dataset  # noqa: E402
 from companion.attitude import ESTIMATORS  # noqa: E402
+from companion.attitude.metrics import Q_ENU_NED, qmul  # noqa: E402
 from logs.importing import GROUND_TRUTH, ImportWriter, attitude_reference, convert  # noqa: E402
 from logs.reader import read_log  # noqa: E402
-from logs.replay_real import TOPICS, replay_real  # noqa: E402
+from logs.replay_real import TOPICS, attitude_metrics, replay_real  # noqa: E402
 
 REAL_DIR = SHARED / "data" / "real"
 KEYS = ("tilt_rmse_deg", "tilt_rmse_aligned_deg", "yaw_rmse_deg",
-        "yaw_rmse_offset_removed_deg", "h_rmse_m", "gps_h_rmse_m")  # fmt: skip
+        "yaw_rmse_offset_removed_deg", "h_rmse_m", "gps_h_rmse_m", "dead_reckoned_mps",
+        "reference_dead_reckoned_mps")  # fmt: skip
+WIDTHS = (8, 8, 8, 9, 8, 8, 7, 7)
 
 
 def real_sources() -> list[tuple[str, Path]]:
@@ -81,6 +88,38 @@ def write_broad(trial: str, out: Path) -> list[tuple[int, int]]:
     return [(int(t_us[move[0]]), int(t_us[move[-1]]))] if len(move) else []
 
 
+def vqf_row(log, window_us=None) -> dict:
+    """VQF (Laidig and Seel 2023, defaults) over the log's IMU, 9D where the log has a
+    magnetometer (a sample without a reading passes zeros, VQF's "none"), else 6D,
+    compared as the companion's estimate is (logs/replay_real.attitude_metrics): the
+    outside yardstick the targets name. VQF
+    integrates each gyro sample over a fixed period; a log's periods vary (PX4's
+    sensor_combined: 3-6 ms), so each sample is scaled to the period it covers, which
+    keeps the rotation it describes."""
+    import vqf
+
+    imu = log.topic("sensors/imu")
+    t_us = imu.time_us
+    gyro = np.asarray(imu["gyro_rad_s"], float)
+    accel = np.ascontiguousarray(imu["accel_mps2"], float)
+    mag = imu.get("mag_gauss")
+    mag = np.asarray(mag, float) if mag is not None and np.ndim(mag) == 2 else None
+    nine = mag is not None and bool(np.isfinite(mag).all(axis=1).any())
+    dt_s = np.diff(t_us, prepend=t_us[0] - np.median(np.diff(t_us))) * 1e-6
+    ts_s = float(np.median(dt_s))
+    gyro = np.ascontiguousarray(gyro * (dt_s / ts_s)[:, None])
+    filt = vqf.VQF(ts_s)
+    if nine:
+        mag = np.ascontiguousarray(np.nan_to_num(mag, nan=0.0))
+        quat = filt.updateBatch(gyro, accel, mag)["quat9D"]
+    else:
+        quat = filt.updateBatch(gyro, accel)["quat6D"]
+    # its earth frame is z-up: the same rotation as for BROAD takes it to NED
+    r = attitude_metrics(log, t_us, qmul(Q_ENU_NED, quat), window_us)
+    r.update(estimator="vqf-9d" if nine else "vqf-6d", h_rmse_m=None, gps_h_rmse_m=None)
+    return r
+
+
 def _fmt(v) -> str:
     return "-" if v is None else f"{v:.2f}"
 
@@ -88,8 +127,9 @@ def _fmt(v) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the rows as JSON")
-    ap.add_argument("--estimators", default=",".join(ESTIMATORS),
-                    help="comma-separated (default: every companion estimator)")  # fmt: skip
+    ap.add_argument("--estimators", default=",".join((*ESTIMATORS, "vqf")),
+                    help="comma-separated, of the companion's estimators and vqf "
+                         "(default: all of them)")  # fmt: skip
     ap.add_argument("--only", metavar="TEXT", help="only datasets whose name contains TEXT")
     args = ap.parse_args(argv)
     if not REAL_DIR.is_dir() or not BROAD_DIR.is_dir():
@@ -99,8 +139,10 @@ def main(argv: list[str] | None = None) -> int:
     estimators = args.estimators.split(",")
     rows = []
     header = (f"{'dataset':<24}{'estimator':<14}{'tilt':>8}{'tilt-al':>8}{'yaw':>8}{'yaw-off':>9}"
-              f"{'h':>8}{'gps h':>8}  diverged")  # fmt: skip
-    print("RMSE in deg (h in m) against the reference\n" + header)
+              f"{'h':>8}{'gps h':>8}{'dr':>7}{'ref dr':>7}  diverged")  # fmt: skip
+    print("RMSE in deg (h in m) against the reference; dr: the horizontal speed (m/s) the "
+          "accelerometer dead-reckons to, rotated by the estimate (ref dr: by the "
+          "reference)\n" + header)  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [(name, path, None) for name, path in real_sources()]
         jobs += [(f"broad-{t[:2]}", None, t) for t in BROAD_TRIALS]
@@ -116,18 +158,22 @@ def main(argv: list[str] | None = None) -> int:
                 window, notes = write_broad(trial, out), "movement phase"
             log = read_log(out, topics=TOPICS)
             for est in estimators:
-                r = replay_real(log, est, window_us=window).as_dict()
+                if est == "vqf":
+                    r = vqf_row(log, window)
+                else:
+                    r = replay_real(log, est, window_us=window).as_dict()
                 row = {"dataset": name, **r, "notes": notes}
                 rows.append(row)
-                print(f"{name:<24}{est:<14}" + "".join(
-                    f"{_fmt(r[k]):>{w}}" for k, w in zip(KEYS, (8, 8, 8, 9, 8, 8), strict=True))
+                print(f"{name:<24}{r['estimator']:<14}" + "".join(
+                    f"{_fmt(r[k]):>{w}}" for k, w in zip(KEYS, WIDTHS, strict=True))
                     + f"  {'yes' if r['diverged'] else 'no'}", flush=True)  # fmt: skip
     print("\nmean over the datasets of each group (deg):")
     groups = sorted({r["dataset"].rsplit("-", 1)[0] if "qdr" in r["dataset"] else
                      r["dataset"].split("-")[0] for r in rows})  # fmt: skip
     for group in groups:
         for est in estimators:
-            sel = [r for r in rows if r["estimator"] == est and r["dataset"].startswith(group)]
+            sel = [r for r in rows if r["estimator"].split("-")[0] == est
+                   and r["dataset"].startswith(group)]  # fmt: skip
             tilt = [r["tilt_rmse_deg"] for r in sel if r["tilt_rmse_deg"] is not None]
             tilt_al = [r["tilt_rmse_aligned_deg"] for r in sel
                        if r["tilt_rmse_aligned_deg"] is not None]  # fmt: skip

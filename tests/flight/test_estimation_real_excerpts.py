@@ -97,6 +97,25 @@ def test_px4_flight_excerpt_tilt_against_px4s_estimate():
         pytest.xfail(f"target 1.5 deg not met: {tilt:.2f} deg on the first 40 s")
 
 
+@pytest.mark.skipif(not PX4_LOG.is_file(), reason="no PX4 log")
+def test_px4_flight_the_reference_attitude_is_the_one_that_dead_reckons_away(tmp_path):
+    # why the 1.5 deg target is not met on this log (docs/REVIEW.md): it has no GPS fix,
+    # PX4 EKF2 dead-reckoned (its own velocity reached 18 m/s, its position 690 m) and
+    # its tilt followed its velocity error; the logged accelerometer, rotated by its
+    # attitude, integrates to 21.6 m/s over the airborne window, by ours to 0.9
+    pytest.importorskip("pyulog")
+    from logs.importing import convert
+    from logs.reader import read_log
+    from logs.replay_real import TOPICS, replay_real
+
+    out = tmp_path / "px4.mcap"
+    convert(PX4_LOG, out)
+    r = replay_real(read_log(out, topics=TOPICS))
+    assert r.reference_dead_reckoned_mps > 15.0, r
+    assert r.dead_reckoned_mps < 3.0, r
+    assert r.tilt_rmse_deg < 2.0, r  # measured 1.72, as VQF's (bench/real_flights.py)
+
+
 QDR = SHARED / "data" / "real" / "qdr"
 
 
