@@ -5,7 +5,9 @@ BROAD trials, each attitude estimator, through ``quad-logs convert`` and ``repla
 
 Rows: one per (dataset, estimator) with the keys of ``quad-logs replay --json``
 (logs/replay_real.py): tilt RMSE, yaw RMSE with and without the constant heading
-offset, horizontal RMSE of the filter and of raw GPS (where there is GPS), the
+offset, horizontal RMSE of the filter and of raw GPS (where there is GPS: ``gps h`` at
+the time each fix arrived, ``gps h@m`` at the time it was measured, the receiver's own
+error without its delay), the
 horizontal speed the accelerometer dead-reckons to with the estimate's attitude and with
 the reference's (``dr``, ``ref dr``: a hovering vehicle's attitude should give little),
 diverged. ``vqf``: VQF with its defaults (9D where the log has a magnetometer), the
@@ -49,9 +51,9 @@ from logs.replay_real import TOPICS, attitude_metrics, replay_real  # noqa: E402
 
 REAL_DIR = SHARED / "data" / "real"
 KEYS = ("tilt_rmse_deg", "tilt_rmse_aligned_deg", "yaw_rmse_deg",
-        "yaw_rmse_offset_removed_deg", "h_rmse_m", "gps_h_rmse_m", "dead_reckoned_mps",
-        "reference_dead_reckoned_mps")  # fmt: skip
-WIDTHS = (8, 8, 8, 9, 8, 8, 7, 7)
+        "yaw_rmse_offset_removed_deg", "h_rmse_m", "gps_h_rmse_m", "gps_h_rmse_measured_m",
+        "dead_reckoned_mps", "reference_dead_reckoned_mps")  # fmt: skip
+WIDTHS = (8, 8, 8, 9, 8, 8, 8, 7, 7)
 
 
 def real_sources() -> list[tuple[str, Path]]:
@@ -116,7 +118,8 @@ def vqf_row(log, window_us=None) -> dict:
         quat = filt.updateBatch(gyro, accel)["quat6D"]
     # its earth frame is z-up: the same rotation as for BROAD takes it to NED
     r = attitude_metrics(log, t_us, qmul(Q_ENU_NED, quat), window_us)
-    r.update(estimator="vqf-9d" if nine else "vqf-6d", h_rmse_m=None, gps_h_rmse_m=None)
+    r.update(estimator="vqf-9d" if nine else "vqf-6d", h_rmse_m=None, gps_h_rmse_m=None,
+             gps_h_rmse_measured_m=None)  # fmt: skip
     return r
 
 
@@ -139,10 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     estimators = args.estimators.split(",")
     rows = []
     header = (f"{'dataset':<24}{'estimator':<14}{'tilt':>8}{'tilt-al':>8}{'yaw':>8}{'yaw-off':>9}"
-              f"{'h':>8}{'gps h':>8}{'dr':>7}{'ref dr':>7}  diverged")  # fmt: skip
-    print("RMSE in deg (h in m) against the reference; dr: the horizontal speed (m/s) the "
-          "accelerometer dead-reckons to, rotated by the estimate (ref dr: by the "
-          "reference)\n" + header)  # fmt: skip
+              f"{'h':>8}{'gps h':>8}{'gps h@m':>8}{'dr':>7}{'ref dr':>7}  diverged")  # fmt: skip
+    print("RMSE in deg (h in m) against the reference; gps h@m: raw GPS at each fix's "
+          "measured time; dr: the horizontal speed (m/s) the accelerometer dead-reckons to, "
+          "rotated by the estimate (ref dr: by the reference)\n" + header)  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [(name, path, None) for name, path in real_sources()]
         jobs += [(f"broad-{t[:2]}", None, t) for t in BROAD_TRIALS]

@@ -18,8 +18,9 @@ without one is compared throughout):
 - ``yaw_rmse_deg``, and ``yaw_rmse_offset_removed_deg`` after taking off the constant
   heading offset (the circular mean of the error, reported as ``yaw_offset_deg``);
 - ``h_rmse_m``: the GPS/INS filter's horizontal position against the reference, and
-  ``gps_h_rmse_m``: the raw 3-D fixes against it (both where the reference has a
-  geodetic position and the log has GPS; else null);
+  ``gps_h_rmse_m``: the raw 3-D fixes against it at the time each arrived,
+  ``gps_h_rmse_measured_m`` at the time each was measured (arrival - the declared delay)
+  (all where the reference has a geodetic position and the log has GPS; else null);
 - ``diverged``: a non-finite estimate, a tilt error above DIVERGED_TILT_DEG, or a filter
   position more than DIVERGED_H_M from the reference, at any compared time.
 - ``dead_reckoned_mps`` and ``reference_dead_reckoned_mps``: the horizontal speed the
@@ -228,6 +229,7 @@ class RealReplay:
     elapsed_s: float
     dead_reckoned_mps: float | None = None
     reference_dead_reckoned_mps: float | None = None
+    gps_h_rmse_measured_m: float | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -240,7 +242,7 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
     gps_profile = gps_profile or default_gps_profile()
     trace = run_estimation(log, estimator, gps_profile, progress=progress)
     att = attitude_metrics(log, trace.t_us, trace.quat_wxyz, window_us)
-    h_rmse, gps_rmse, h_err = _positions(log, trace, window_us)
+    h_rmse, gps_rmse, gps_measured_rmse, h_err = _positions(log, trace, window_us)
     diverged = bool(att.pop("diverged")
                     or (h_err is not None and (h_err > DIVERGED_H_M).any()))  # fmt: skip
     est = trace.estimation
@@ -250,6 +252,7 @@ def replay_real(log: FlightLog, estimator: str | None = None, gps_profile: str |
         **att,
         h_rmse_m=h_rmse,
         gps_h_rmse_m=gps_rmse,
+        gps_h_rmse_measured_m=gps_measured_rmse,
         diverged=diverged,
         imu_samples=est.step_count,
         gyro_bias_deg_s=[math.degrees(b) for b in est.gyro_bias],
@@ -332,18 +335,22 @@ def _aligned_tilt_deg(ours_wxyz: np.ndarray, ref_wxyz: np.ndarray) -> np.ndarray
 
 
 def _positions(log: FlightLog, trace: Trace, window_us=None):
-    """(filter h RMSE, raw GPS h RMSE, filter h errors) against the reference's geodetic
-    position, in NED about the filter's origin; Nones where either is missing."""
+    """(filter h RMSE, raw GPS h RMSE, raw GPS h RMSE at the fixes' measured times, filter
+    h errors) against the reference's geodetic position, in NED about the filter's origin;
+    Nones where either is missing. Raw GPS is scored at the time each fix arrived (what a
+    user of the receiver gets, its delay included) and again at the time it was measured
+    (arrival - the log's declared gps_delay_s: the receiver's own error, which a filter
+    that knows the delay can at best smooth)."""
     if not (log.has("reference/position") and log.has("sensors/gps")) or trace.origin is None:
-        return None, None, None
+        return None, None, None, None
     ref = log.topic("reference/position")
     ok = np.isfinite(ref["lat_deg"]) & np.isfinite(ref["lon_deg"])
     inside, _ = airborne(log, ref.time_us, window_us)
     if not len(trace.pos_t_us):
-        return None, None, None
+        return None, None, None, None
     ok &= inside & (ref.time_us >= trace.pos_t_us[0]) & (ref.time_us <= trace.pos_t_us[-1])
     if not ok.any():
-        return None, None, None
+        return None, None, None, None
     n, e, _ = geodetic2ned(ref["lat_deg"][ok], ref["lon_deg"][ok], ref["alt_msl_m"][ok],
                            *trace.origin)  # fmt: skip
     ref_t, ref_ne = ref.time_us[ok], np.column_stack([n, e])
@@ -351,14 +358,18 @@ def _positions(log: FlightLog, trace: Trace, window_us=None):
     h_err = np.linalg.norm(ours - ref_ne, axis=1)
     g = log.topic("sensors/gps")
     fix = (g["fix_type"] >= 3) & (g.time_us >= ref_t[0]) & (g.time_us <= ref_t[-1])
-    gps_rmse = None
+    gps_rmse = gps_measured_rmse = None
     if fix.any():
         gn, ge, _ = geodetic2ned(g["lat_deg"][fix], g["lon_deg"][fix], g["alt_msl_m"][fix],
                                  *trace.origin)  # fmt: skip
-        rn = np.interp(g.time_us[fix], ref_t, ref_ne[:, 0])
-        re = np.interp(g.time_us[fix], ref_t, ref_ne[:, 1])
-        gps_rmse = _rmse(np.hypot(np.asarray(gn) - rn, np.asarray(ge) - re))
-    return _rmse(h_err), gps_rmse, h_err
+
+        def rmse_at(t_us):
+            rn, re = (np.interp(t_us, ref_t, ref_ne[:, i]) for i in (0, 1))
+            return _rmse(np.hypot(np.asarray(gn) - rn, np.asarray(ge) - re))
+
+        gps_rmse = rmse_at(g.time_us[fix])
+        gps_measured_rmse = rmse_at(g.time_us[fix] - round(gps_delay_s(log) * 1e6))
+    return _rmse(h_err), gps_rmse, gps_measured_rmse, h_err
 
 
 def format_real(r: RealReplay) -> str:
@@ -375,7 +386,8 @@ def format_real(r: RealReplay) -> str:
         f"after a constant alignment); yaw RMSE {num(r.yaw_rmse_deg, 'deg')}, "
         f"{num(r.yaw_rmse_offset_removed_deg, 'deg')} without the constant offset "
         f"({num(r.yaw_offset_deg, 'deg')})",
-        f"horizontal RMSE: filter {num(r.h_rmse_m, 'm')}, raw GPS {num(r.gps_h_rmse_m, 'm')}",
+        f"horizontal RMSE: filter {num(r.h_rmse_m, 'm')}, raw GPS {num(r.gps_h_rmse_m, 'm')} "
+        f"as the fixes arrived, {num(r.gps_h_rmse_measured_m, 'm')} at their measured times",
         f"the accelerometer dead-reckoned over the compared times: with our attitude to "
         f"{num(r.dead_reckoned_mps, 'm/s')}, with the reference's to "
         f"{num(r.reference_dead_reckoned_mps, 'm/s')} of horizontal speed",
