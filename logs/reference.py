@@ -92,8 +92,9 @@ def _attitude_errors(log, trace, ref):
     theirs = ref_q[keep]
     finite = np.isfinite(ours).all(axis=1)
     t_s = _t_s(log, ref.time_us[keep])[finite]
-    z = [0.0, 0.0, 1.0]
-    ours_z, theirs_z = _rotations(ours[finite]).apply(z), _rotations(theirs[finite]).apply(z)
+    z = [0.0, 0.0, 1.0]  # the vertical in each body frame (replay_real's tilt: heading-free)
+    ours_z = _rotations(ours[finite]).inv().apply(z)
+    theirs_z = _rotations(theirs[finite]).inv().apply(z)
     cos = np.einsum("ij,ij->i", ours_z, theirs_z)
     tilt = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     yaw = wrap_deg(euler_deg(ours[finite])[:, 2] - euler_deg(theirs[finite])[:, 2])

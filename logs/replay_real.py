@@ -11,10 +11,15 @@ Metrics, at the reference's times after GYRO_CAL_S + CONVERGE_S of IMU, up to th
 IMU sample, and inside the airborne window (where the log's ``mode`` topic says
 ``landed`` false, i.e. PX4's land detector or MAVLink's EXTENDED_SYS_STATE; a log
 without one is compared throughout):
-- ``tilt_rmse_deg``: the angle between our body z axis and the reference's, in NED
-  (independent of heading); ``tilt_rmse_aligned_deg`` the same after one constant
-  rotation of our body frame (the mean of ours^-1 * reference over the compared times:
-  a sensor mounted a degree off the reference's frame, which no filter can see);
+- ``tilt_rmse_deg``: the angle between the vertical as our attitude puts it in the body
+  frame and as the reference's does (the direction of gravity an accelerometer sees:
+  independent of heading, BROAD's inclination error). Not the angle between the two body
+  z axes in NED: that one moves with a heading error, by up to 2 sin(tilt) sin(yaw
+  error / 2) (a 3 deg heading error at 30 deg of bank reads as 1.5 deg of tilt, and an
+  estimator without a heading, such as VQF 6D, as tens); ``tilt_rmse_aligned_deg`` the
+  same after one constant rotation of our body frame (the mean of ours^-1 * reference
+  over the compared times, once the constant heading offset is taken off: a sensor
+  mounted a degree off the reference's frame, which no filter can see);
 - ``yaw_rmse_deg``, and ``yaw_rmse_offset_removed_deg`` after taking off the constant
   heading offset (the circular mean of the error, reported as ``yaw_offset_deg``);
 - ``h_rmse_m``: the GPS/INS filter's horizontal position against the reference, and
@@ -44,6 +49,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from companion.attitude import DEFAULT_ESTIMATOR
+from companion.attitude.rotations import down_in_body
 from companion.estimation import CONVERGE_S, GYRO_CAL_S, Estimation
 from companion.vehicle_link import GpsReading, ImuSample, SonarReading
 from core.geodesy import geodetic2ned
@@ -174,10 +180,11 @@ def quat_at(t_us: np.ndarray, quat_wxyz: np.ndarray, at_us: np.ndarray) -> np.nd
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _down_axis(q) -> np.ndarray:
-    """Body z in NED, (N, 3), of (N, 4) quaternions w, x, y, z (third column of R)."""
-    w, x, y, z = q.T
-    return np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+def _vertical_in_body(q) -> np.ndarray:
+    """NED's down axis in the body frame, (N, 3), of (N, 4) quaternions w, x, y, z
+    (rotations.down_in_body, on arrays): where gravity points for an attitude, whatever
+    its heading."""
+    return np.column_stack(down_in_body(np.asarray(q, float).T))
 
 
 def _yaw_deg(q) -> np.ndarray:
@@ -279,7 +286,9 @@ def attitude_metrics(log: FlightLog, t_us: np.ndarray, quat_wxyz: np.ndarray,
     ref_t, ref_q = ref.time_us[keep], np.asarray(ref["quat_wxyz"], float)[keep]
     ours = quat_at(t_us, quat_wxyz, ref_t)
     finite = np.isfinite(ours).all(axis=1)
-    cos = np.clip(np.einsum("ij,ij->i", _down_axis(ours), _down_axis(ref_q)), -1.0, 1.0)
+    cos = np.clip(
+        np.einsum("ij,ij->i", _vertical_in_body(ours), _vertical_in_body(ref_q)), -1.0, 1.0
+    )
     tilt = np.degrees(np.arccos(cos))[finite]
     yaw_err = wrap_deg(_yaw_deg(ours) - _yaw_deg(ref_q))[finite]
     offset = None
@@ -291,7 +300,8 @@ def attitude_metrics(log: FlightLog, t_us: np.ndarray, quat_wxyz: np.ndarray,
         "window": window,
         "compared_samples": int(len(tilt)),
         "tilt_rmse_deg": _rmse(tilt),
-        "tilt_rmse_aligned_deg": _rmse(_aligned_tilt_deg(ours[finite], ref_q[finite])),
+        "tilt_rmse_aligned_deg": _rmse(_aligned_tilt_deg(ours[finite], ref_q[finite],
+                                                          offset or 0.0)),
         "yaw_rmse_deg": _rmse(yaw_err),
         "yaw_rmse_offset_removed_deg": None if offset is None
         else _rmse(wrap_deg(yaw_err - offset)),
@@ -322,15 +332,20 @@ def dead_reckoned_mps(log: FlightLog, t_us, quat_wxyz, span_us) -> float | None:
     return float(np.linalg.norm((force[1:, :2] * dt_s[:, None]).sum(axis=0)))
 
 
-def _aligned_tilt_deg(ours_wxyz: np.ndarray, ref_wxyz: np.ndarray) -> np.ndarray:
+def _aligned_tilt_deg(ours_wxyz: np.ndarray, ref_wxyz: np.ndarray,
+                      yaw_offset_deg: float = 0.0) -> np.ndarray:  # fmt: skip
     """Tilt errors after the constant body rotation C = mean(ours^-1 ref) (chordal L2
-    mean of the rotations, scipy's Rotation.mean): ours * C against the reference."""
+    mean of the rotations, scipy's Rotation.mean): ours * C against the reference. Our
+    constant heading offset (``yaw_offset_deg``, ours - reference) is taken off about
+    NED's z first: left in, it is no constant in the body frame and C would not be."""
     if len(ours_wxyz) == 0:
         return np.zeros(0)
-    ours = Rotation.from_quat(ours_wxyz[:, [1, 2, 3, 0]])
+    ours = Rotation.from_euler("z", -yaw_offset_deg, degrees=True) * Rotation.from_quat(
+        ours_wxyz[:, [1, 2, 3, 0]])  # fmt: skip
     ref = Rotation.from_quat(ref_wxyz[:, [1, 2, 3, 0]])
     aligned = (ours * (ours.inv() * ref).mean()).as_quat()[:, [3, 0, 1, 2]]
-    cos = np.clip(np.einsum("ij,ij->i", _down_axis(aligned), _down_axis(ref_wxyz)), -1.0, 1.0)
+    cos = np.einsum("ij,ij->i", _vertical_in_body(aligned), _vertical_in_body(ref_wxyz))
+    cos = np.clip(cos, -1.0, 1.0)
     return np.degrees(np.arccos(cos))
 
 

@@ -31,11 +31,13 @@ def _replay_json(path, capsys, *extra) -> dict:
 
 
 def _tilt_deg(q_est_wxyz, q_ref_wxyz) -> np.ndarray:
-    """Angle between the two body z axes, from scipy's rotations (an independent oracle)."""
+    """Angle between the vertical as each attitude puts it in the body frame (heading-free
+    tilt), from scipy's rotations (an independent oracle)."""
 
     def z_axis(q):
         q = np.atleast_2d(q)
-        return Rotation.from_quat(np.column_stack([q[:, 1:], q[:, 0]])).apply([0, 0, 1.0])
+        rot = Rotation.from_quat(np.column_stack([q[:, 1:], q[:, 0]]))
+        return rot.inv().apply([0, 0, 1.0])
 
     cos = np.einsum("ij,ij->i", z_axis(q_est_wxyz), z_axis(q_ref_wxyz))
     return np.degrees(np.arccos(np.clip(cos, -1, 1)))

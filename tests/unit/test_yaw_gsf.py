@@ -80,3 +80,26 @@ def test_the_aligned_tilt_takes_off_a_constant_mounting_only():
     wobble = Rotation.from_rotvec(rng.normal(0, math.radians(1.0), (200, 3)))
     tilt = _aligned_tilt_deg(wxyz(ours * wobble), wxyz(ref))
     assert 0.5 < float(np.sqrt(np.mean(tilt**2))) < 2.0  # a varying error stays
+
+
+def test_the_replay_tilt_does_not_move_with_heading():
+    # the tilt of a replay is the angle between the verticals in the body frames: a
+    # heading error at 30 deg of bank is no tilt error (the angle between the body z
+    # axes in NED would read it as 2 sin(30) sin(10 / 2) = 5 deg), a tilt error is one
+    from scipy.spatial.transform import Rotation
+
+    from logs.replay_real import _aligned_tilt_deg, _vertical_in_body
+
+    wxyz = lambda r: r.as_quat()[:, [3, 0, 1, 2]]  # noqa: E731
+    ref = Rotation.from_euler("ZYX", [[40.0, 5.0, 30.0]], degrees=True)
+    turned = Rotation.from_euler("z", 10.0, degrees=True) * ref
+    tipped = Rotation.from_euler("x", 2.0, degrees=True) * ref  # about north: 2 deg of tilt
+    cos = lambda a, b: float(_vertical_in_body(wxyz(a))[0] @ _vertical_in_body(wxyz(b))[0])  # noqa: E731
+    assert math.degrees(math.acos(min(1.0, cos(turned, ref)))) < 1e-6
+    assert math.degrees(math.acos(cos(tipped, ref))) == pytest.approx(2.0, abs=1e-6)
+    # and the alignment takes a constant heading offset off before it fits the mounting
+    rng = np.random.default_rng(5)
+    many = Rotation.from_euler("ZYX", rng.uniform([-3, -0.6, -0.6], [3, 0.6, 0.6], (200, 3)))
+    mount = Rotation.from_euler("ZYX", [0.5, 1.5, -1.0], degrees=True)
+    ours = Rotation.from_euler("z", 120.0, degrees=True) * many * mount.inv()
+    assert np.max(_aligned_tilt_deg(wxyz(ours), wxyz(many), 120.0)) < 1e-5  # arccos near 1
