@@ -113,7 +113,7 @@ def test_px4_flight_the_reference_attitude_is_the_one_that_dead_reckons_away(tmp
     r = replay_real(read_log(out, topics=TOPICS))
     assert r.reference_dead_reckoned_mps > 15.0, r
     assert r.dead_reckoned_mps < 3.0, r
-    assert r.tilt_rmse_deg < 2.0, r  # measured 1.72, as VQF's (bench/real_flights.py)
+    assert r.tilt_rmse_deg < 2.0, r  # measured 1.83, VQF's 1.81 (bench/real_flights.py)
 
 
 QDR = SHARED / "data" / "real" / "qdr"
@@ -137,7 +137,10 @@ def test_qdr_horizontal_tilt_on_the_degraded_gps(path, tmp_path):
     convert(QDR / path, out)
     r = replay_real(read_log(out, topics=TOPICS))
     assert not r.diverged
-    assert r.tilt_rmse_aligned_deg <= 2.0, r  # measured 1.18 (path 2), 1.94, 0.53, 0.61, 1.07
+    # target 2 deg; measured on the heading-free tilt (87f1104) 0.63 (path 2), 0.69, 0.49,
+    # 0.63, 0.67 (before it, on the angle between the body z axes: 1.18, 1.94, 0.53, 0.61,
+    # 1.07), so the check holds 1 deg
+    assert r.tilt_rmse_aligned_deg <= 1.0, r
     assert r.h_rmse_m <= r.gps_h_rmse_m, r  # 1.36 / 1.71 m, 1.39 / 1.63, 0.66 / 1.07,
     # 1.03 / 1.42, 2.82 / 3.00
 
