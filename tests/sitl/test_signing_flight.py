@@ -25,10 +25,13 @@ QUAD_GCS = str(Path(sys.executable).with_name("quad-gcs"))
 MISSION = """QGC WPL 110
 0\t1\t0\t16\t0\t0\t0\t0\t51.8935\t-8.4920\t20\t1
 1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t6\t1
-2\t0\t3\t16\t0\t2\t0\t0\t51.89368\t-8.4920\t6\t1
+2\t0\t3\t16\t40\t2\t0\t0\t51.89368\t-8.4920\t6\t1
 3\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1
 """
 ARM_AFTER_S = 10.0  # simulated seconds of sensor data before the estimates settle
+# MISSION holds 40 s at its waypoint: the unsigned intruder (a fresh quad-gcs, seconds
+# of start-up on a loaded machine) must find the vehicle still armed; with no hold the
+# lockstep flight once landed first and the intruder's disarm found it disarmed
 
 
 def _free_tcp_port() -> int:
