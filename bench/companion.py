@@ -8,7 +8,7 @@
    time; the companion's CPU time (user + system, from /proc) over the wall time is its
    share of one core at 250 Hz.
 
-    python bench/companion.py [--estimator cf1] [--seconds 20] [--json FILE]
+    python bench/companion.py [--estimator ins] [--seconds 20] [--json FILE]
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from pymavlink.dialects.v20 import common as mavlink
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from companion.attitude import DEFAULT_ESTIMATOR  # noqa: E402
 from core.geodesy import ned2geodetic  # noqa: E402
 from sitl.closed_loop import PipelineFlight, convert  # noqa: E402
 from sitl.procs import die_with_parent  # noqa: E402
@@ -91,7 +92,11 @@ def cpu_share(estimator: str, seconds: float) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--estimator", default="cf1")
+    ap.add_argument(
+        "--estimator",
+        default=DEFAULT_ESTIMATOR,
+        help=f"attitude estimator (default {DEFAULT_ESTIMATOR}, the companion's)",
+    )
     ap.add_argument("--seconds", type=float, default=20.0, help="real-time run for the CPU share")
     ap.add_argument("--repeats", type=int, default=3, help="in-process runs; medians kept")
     ap.add_argument("--json", type=Path)

@@ -31,7 +31,7 @@ simulator, companion, ``quad-gcs`` and recorder with it (each runs in its own pr
 group, which is ended whole), so that ``timeout 600 bench/fleet.py ...`` leaves nothing
 running.
 
-    python bench/fleet.py [--steps 1,2,4,6,8,10,12] [--imu-hz 250[,50]] [--estimator cf1]
+    python bench/fleet.py [--steps 1,2,4,6,8,10,12] [--imu-hz 250[,50]] [--estimator ins]
                           [--step-budget 300] [--zenoh] [--json FILE]
 """
 
@@ -54,6 +54,7 @@ sys.path.insert(0, str(REPO))
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from companion.attitude import DEFAULT_ESTIMATOR  # noqa: E402
 from core.geodesy import ned2geodetic  # noqa: E402
 from core.mission.files import write_mission  # noqa: E402
 from core.mission.model import Home  # noqa: E402
@@ -404,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--imu-hz", type=_rates, default=[250.0], metavar="HZ[,HZ...]",
                         help="IMU rates, each stepped through the counts (default 250, the "
                         "product's; the report's is 50)")  # fmt: skip
-    parser.add_argument("--estimator", default="cf1", help="the companions' (default cf1, theirs)")
+    parser.add_argument("--estimator", default=DEFAULT_ESTIMATOR,
+                        help=f"the companions' (default {DEFAULT_ESTIMATOR}, theirs)")  # fmt: skip
     parser.add_argument("--lag-limit", type=float, default=1.0, metavar="S")
     parser.add_argument("--step-budget", type=float, default=STEP_BUDGET_S, metavar="S",
                         help="wall seconds a step may take; past it the step fails and "

@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--duration", type=float, default=3600.0, metavar="S")
     parser.add_argument("--no-imu", action="store_true", help="leave sensors/imu out")
-    parser.add_argument("--replay", action="store_true", help="also time replay of cf1")
+    parser.add_argument("--replay", action="store_true",
+                        help="also time replay of the companion's estimator")  # fmt: skip
     parser.add_argument("--keep", type=Path, metavar="DIR", help="write the files here")
     parser.add_argument("--json", type=Path, metavar="FILE")
     args = parser.parse_args(argv)
@@ -76,7 +77,10 @@ def main(argv: list[str] | None = None) -> int:
         from logs.replay import replay
 
         full = read_log(path, topics=["sensors/imu", "estimate/attitude", "truth"])
-        _timed("replay cf1 on sensors/imu", rows, lambda: replay(full, "cf1"))
+        from companion.attitude import DEFAULT_ESTIMATOR
+
+        _timed(f"replay {DEFAULT_ESTIMATOR} on sensors/imu", rows,
+               lambda: replay(full, DEFAULT_ESTIMATOR))  # fmt: skip
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"flight {flight.duration_s:.0f} s, {messages} messages, {size_mb:.1f} MB "
           f"({path}), peak RSS {peak_mb:.0f} MB, load {os.getloadavg()[0]:.1f}")  # fmt: skip

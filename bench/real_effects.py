@@ -6,7 +6,7 @@ profiles, once as they are and once with each effect removed (docs/SITL.md, "The
 profile"); the compass offsets are set to the drawn hard iron, as the calibration before
 flight would find them. Prints roll, pitch and yaw RMSE against truth per variant.
 
-    python bench/real_effects.py [--estimator cf1] [--seed 0] [--seconds 60] [--json FILE]
+    python bench/real_effects.py [--estimator ins] [--seed 0] [--seconds 60] [--json FILE]
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from companion.attitude import DEFAULT_ESTIMATOR  # noqa: E402
 from sim.sensors import IMU_PROFILES  # noqa: E402
 from sim.vehicle import VehicleConfig  # noqa: E402
 from sitl.closed_loop import PipelineFlight as Flight  # noqa: E402
@@ -68,7 +69,11 @@ def one(variant: str, *, estimator: str, seed: int, seconds: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--estimator", default="cf1")
+    ap.add_argument(
+        "--estimator",
+        default=DEFAULT_ESTIMATOR,
+        help=f"attitude estimator (default {DEFAULT_ESTIMATOR}, the companion's)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--seconds", type=float, default=60.0, help="hover seconds measured")
     ap.add_argument("--json", type=Path, help="write the rows here")

@@ -6,8 +6,8 @@ Speed rows: the default survey with quad-sitl's default estimator in lockstep at
 Estimator rows: the default survey with each estimator (at ``--table-imu-hz``), the
 mission figures of the summary. Real rows: the same with the simulator's ``real`` sensor
 and GPS profiles (docs/SITL.md, "The real profile") for each of ``--real-estimators``
-(default cf1 only: one more survey). JSON: a list of rows with ``kind`` ("speed",
-"estimator" or "real"), ``imu_hz``, ``speedup`` and the summary fields.
+(default the companion's estimator only: one more survey). JSON: a list of rows with
+``kind`` ("speed", "estimator" or "real"), ``imu_hz``, ``speedup`` and the summary fields.
 
 With ``--profile``: where a lockstep step's wall time and CPU go, per process. From the
 first speed row (unprofiled): each process's CPU (user and system, from /proc) and its
@@ -193,8 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--real-estimators",
         nargs="*",
-        default=["cf1"],
-        help="estimators flown with the real sensor and GPS profiles (default cf1; none: none)",
+        default=[DEFAULT_ESTIMATOR],
+        help=f"estimators flown with the real sensor and GPS profiles (default "
+        f"{DEFAULT_ESTIMATOR}, the companion's; none: none)",
     )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=1, help="speed runs per rate (median kept)")
