@@ -8,8 +8,9 @@ trace to itself, so the estimation runs twice: once for each).
 
 - Attitude: our roll, pitch, yaw (ZYX Euler angles of the estimator's quaternion, FRD ->
   NED) and the reference's ``euler_deg``; the errors at the reference's times while
-  ours runs, ours the last estimate at or before each (as replay_real compares): tilt,
-  the angle between the two body z axes, and yaw wrapped to (-180, 180].
+  ours runs, ours interpolated to each (as replay_real compares): tilt, the angle
+  between the verticals in the two body frames (heading-free), and yaw wrapped to
+  (-180, 180].
 - Map (metres, north up) about one anchor: the review's home (for an imported log the
   first 3-D GPS fix), else the reference's first geodetic point. Our GPS/INS filter
   (NED about its own origin) and the reference's geodetic positions are moved onto it
