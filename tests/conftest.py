@@ -33,8 +33,19 @@ def pytest_collection_modifyitems(items) -> None:
 class Proc:
     """A child process whose output lines are collected by a thread."""
 
-    def __init__(self, args: list[str], *, env: dict | None = None, cwd: Path | None = None):
+    def __init__(self, args: list[str], *, env: dict | None = None, cwd: Path | None = None,
+                 ignore_sigint: bool = False):  # fmt: skip
+        """``ignore_sigint``: the child starts with SIGINT ignored, as a command started
+        with & by a non-interactive shell does."""
         self.args = args
+        on_exit = die_with_parent()
+
+        def preexec() -> None:
+            if on_exit is not None:  # None off Linux
+                on_exit()
+            if ignore_sigint:
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
         self.popen = subprocess.Popen(
             args,
             stdout=subprocess.PIPE,
@@ -44,7 +55,7 @@ class Proc:
             cwd=cwd or REPO,
             env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
             start_new_session=True,
-            preexec_fn=die_with_parent(),  # killed with the test run, however it ends
+            preexec_fn=preexec,  # killed with the test run, however it ends
         )
         self.lines: list[str] = []
         self._q: queue.Queue[str | None] = queue.Queue()

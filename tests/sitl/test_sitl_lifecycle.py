@@ -62,14 +62,13 @@ def test_up_serves_a_ground_station_until_sigterm_then_stops_everything(spawn, t
 
 def test_run_stops_everything_on_ctrl_c_and_still_writes_the_summary(spawn, tmp_path):
     summary_path = tmp_path / "summary.json"
-    # legs of 200 m: the flight outlasts any delay between "armed" and the signal on a
-    # loaded machine (with the 50 m legs it once completed first, in 19 s of wall time,
-    # and the signal then met the clean-up, which ignores a second Ctrl-C); the signal
-    # cuts it short, so the length costs nothing
-    mission = short_mission(tmp_path, points_ne_m=((0.0, 200.0), (200.0, 200.0), (200.0, 0.0)))
-    proc = spawn([sys.executable, "-m", "sitl.cli", "run", "--mission", str(mission),
-                  "--imu-hz", TEST_IMU_HZ, "--out", str(tmp_path / "run"),
-                  "--summary-json", str(summary_path)])  # fmt: skip
+    # the harness started with SIGINT ignored, as a command started with & by a
+    # non-interactive shell is (a CI runner's): the ignore is inherited, and Ctrl-C must
+    # still stop it (it flew on to the end once, when the suite itself ran that way)
+    proc = spawn([sys.executable, "-m", "sitl.cli", "run", "--mission",
+                  str(short_mission(tmp_path)), "--imu-hz", TEST_IMU_HZ, "--out",
+                  str(tmp_path / "run"), "--summary-json", str(summary_path)],
+                 ignore_sigint=True)  # fmt: skip
     pids = _pids(proc.wait_for(r"processes (.*)$", timeout_s=90)[1])
     proc.wait_for(r"^gcs: armed", timeout_s=120)
     gcs_pids = [int(p) for p in re.findall(r"\d+", subprocess.run(
