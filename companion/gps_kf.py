@@ -82,8 +82,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.signal import cont2discrete
-from scipy.stats import chi2
 
 from companion.gps_accel import GpsAcceleration
 from companion.gps_kf_params import (
@@ -138,6 +136,8 @@ class GpsKalmanFilter:
         if params is not None and not isinstance(params, GpsKfParams):
             raise ValueError(f"params must be GpsKfParams, got {type(params).__name__}")
         self.params = p = params or GpsKfParams()
+        from scipy.stats import chi2  # here: a slow import the CLI need not pay
+
         self._gate = {dof: float(chi2.ppf(p.gate_probability, dof)) for dof in (1, 2)}
         drag = p.model.linear_drag_nspm if p.prediction == "thrust" else (0.0, 0.0, 0.0)
         self._drag_per_s = tuple(c / p.model.mass_kg for c in drag)  # beta / m (23.3)
@@ -272,6 +272,8 @@ class GpsKalmanFilter:
             + [p.accel_bias_psd_m2_s5] * 3
             + [p.baro_bias_psd_m2_s, p.ground_psd_m2_s]
         )
+        from scipy.signal import cont2discrete  # here: a slow import the CLI need not pay
+
         phi, gamma, *_ = cont2discrete(
             (a, b, np.eye(N_STATES), np.zeros((N_STATES, 3))), dt, method="zoh"
         )

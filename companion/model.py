@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import cont2discrete
 
 G_MPS2 = 9.81  # Table A.1
 
@@ -147,6 +146,8 @@ def _discretise(
     if not (math.isfinite(ts_s) and 0.0 < ts_s <= 0.1):
         raise ValueError(f"ts_s must be in (0, 0.1] s, got {ts_s}")
     n = a.shape[0]
+    from scipy.signal import cont2discrete  # here: a slow import the CLI need not pay
+
     phi, gamma, *_ = cont2discrete((a, b, np.eye(n), np.zeros((n, 1))), ts_s, method="zoh")
     return Channel(name, a, b, ts_s, phi, gamma, measured)
 

@@ -34,7 +34,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter
 
 from companion.attitude.base import (
     AttitudeEstimate,
@@ -597,6 +596,8 @@ class ExtendedKalmanFilter(AttitudeEstimator):
         if abs(dt - self._lp_dt) > 0.05 * dt:  # a real log's jitter: not a new design
             fc = math.sqrt(2.0) / (2.0 * math.pi * p.accel_lowpass_tau_s)
             fs = 1.0 / dt
+            from scipy.signal import butter  # here: a slow import the CLI need not pay
+
             b, a = butter(2, min(fc, 0.45 * fs), fs=fs)
             self._lp_coef = (b.tolist(), a.tolist())
             self._lp_dt = dt

@@ -11,7 +11,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
-from scipy.signal import place_poles
 
 
 def bryson(max_values: Sequence[float]) -> np.ndarray:
@@ -73,5 +72,7 @@ def observer_gain(phi: np.ndarray, c: np.ndarray, poles_s: np.ndarray, ts_s: flo
     (scipy.signal.place_poles on the dual system, as MatLab's place in 7.2.2)."""
     poles_z = np.exp(np.asarray(poles_s) * ts_s)
     # (Phi - L C Phi)' = Phi' - (C Phi)' L': a state-feedback placement for (Phi', (C Phi)')
+    from scipy.signal import place_poles  # here: a slow import the CLI need not pay
+
     placed = place_poles(phi.T, (c @ phi).T, poles_z)
     return placed.gain_matrix.T
