@@ -110,10 +110,18 @@ def test_px4_flight_the_reference_attitude_is_the_one_that_dead_reckons_away(tmp
 
     out = tmp_path / "px4.mcap"
     convert(PX4_LOG, out)
-    r = replay_real(read_log(out, topics=TOPICS))
+    log = read_log(out, topics=TOPICS)
+    r = replay_real(log)
     assert r.reference_dead_reckoned_mps > 15.0, r
     assert r.dead_reckoned_mps < 3.0, r
     assert r.tilt_rmse_deg < 2.0, r  # measured 1.83, VQF's 1.81 (bench/real_flights.py)
+    # and the yaw target, against the same reference: no worse than VQF's, offset removed
+    # (9.33 against 9.47 deg; PX4's own heading swings 21 deg against its gyro at 32-36 s)
+    from bench.real_flights import vqf_row
+
+    vqf = vqf_row(log)
+    assert vqf["estimator"] == "vqf-9d"
+    assert r.yaw_rmse_offset_removed_deg <= vqf["yaw_rmse_offset_removed_deg"], (r, vqf)
 
 
 QDR = SHARED / "data" / "real" / "qdr"
