@@ -327,6 +327,8 @@ def dead_reckoned_mps(log: FlightLog, t_us, quat_wxyz, span_us) -> float | None:
     if len(at) < 2:
         return None
     q = quat_at(t_us, np.asarray(quat_wxyz, float), at)
+    if not np.isfinite(q).all():  # an estimate that went non-finite: nothing to integrate
+        return None
     force = Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(np.asarray(imu["accel_mps2"], float)[sel])
     dt_s = np.diff(at) * 1e-6
     return float(np.linalg.norm((force[1:, :2] * dt_s[:, None]).sum(axis=0)))

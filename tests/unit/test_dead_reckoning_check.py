@@ -33,3 +33,6 @@ def test_an_attitude_two_degrees_off_dead_reckons_to_g_sin_two_degrees_per_secon
     expected = G_MPS2 * math.sin(math.radians(2.0)) * SECONDS  # 6.85 m/s
     assert dead_reckoned_mps(log, t_us, pitched, t_us) == pytest.approx(expected, rel=1e-3)
     assert dead_reckoned_mps(log, t_us, pitched, t_us[:1]) is None  # nothing compared
+    broken = pitched.copy()
+    broken[len(t_us) // 2] = np.nan  # an estimate that went non-finite
+    assert dead_reckoned_mps(log, t_us, broken, t_us) is None
