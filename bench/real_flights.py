@@ -43,7 +43,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from bench.estimators import BROAD_DIR, BROAD_TRIALS, SHARED, broad_dataset  # noqa: E402
-from companion.attitude import ESTIMATORS  # noqa: E402
+from companion.attitude import DEFAULT_ESTIMATOR, ESTIMATORS  # noqa: E402
 from companion.attitude.metrics import Q_ENU_NED, qmul  # noqa: E402
 from logs.importing import GROUND_TRUTH, ImportWriter, attitude_reference, convert  # noqa: E402
 from logs.reader import read_log  # noqa: E402
@@ -123,6 +123,42 @@ def vqf_row(log, window_us=None) -> dict:
     return r
 
 
+def target_lines(rows: list[dict], estimator: str = DEFAULT_ESTIMATOR) -> list[str]:
+    """Issue 21's targets on these datasets, for the companion's default estimator (the
+    BROAD ones are bench/estimators.py's, on BROAD's own metric)."""
+
+    def pick(prefix):
+        return [r for r in rows if r["dataset"].startswith(prefix)]
+
+    lines = []
+    qdr = [r for r in pick("qdr-horizontal-") if r["estimator"] == estimator]
+    if qdr:
+        tilt = [r["tilt_rmse_aligned_deg"] for r in qdr]
+        lines.append(f"target qdr Horizontal {estimator} tilt after alignment: mean "
+                     f"{np.mean(tilt):.2f} (<= 1.0), worst {max(tilt):.2f} (<= 2)")  # fmt: skip
+    with_gps = [r for r in rows if r["estimator"] == estimator and r["h_rmse_m"] is not None]
+    if with_gps:
+        arrived = sum(r["h_rmse_m"] <= r["gps_h_rmse_m"] for r in with_gps)
+        measured = sum(r["h_rmse_m"] <= r["gps_h_rmse_measured_m"] for r in with_gps)
+        lines.append(f"target filter h <= raw GPS: {arrived} of {len(with_gps)} logs as the "
+                     f"fixes arrived, {measured} at their measured times")  # fmt: skip
+    flights = {r["dataset"] for r in pick("px4-") if r["window"].startswith("airborne")}
+    for name in sorted(flights):  # the PX4 target is a flight's: its airborne window
+        ours = next((r for r in rows if r["dataset"] == name and r["estimator"] == estimator),
+                    None)  # fmt: skip
+        vqf = next((r for r in rows if r["dataset"] == name and r["estimator"].startswith("vqf")),
+                   None)  # fmt: skip
+        if ours is None:
+            continue
+        text = f"target {name} {estimator}: tilt {ours['tilt_rmse_deg']:.2f} (<= 1.5)"
+        if vqf is not None:
+            text += (f", VQF {vqf['tilt_rmse_deg']:.2f}; yaw-off "
+                     f"{ours['yaw_rmse_offset_removed_deg']:.2f} (<= VQF's "
+                     f"{vqf['yaw_rmse_offset_removed_deg']:.2f})")  # fmt: skip
+        lines.append(text)
+    return lines
+
+
 def _fmt(v) -> str:
     return "-" if v is None else f"{v:.2f}"
 
@@ -188,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"aligned {np.mean(tilt_al) if tilt_al else math.nan:7.2f}  "
                 f"yaw-off {np.mean(yaw) if yaw else math.nan:7.2f}  diverged {div}/{len(sel)}"
             )
+    for line in target_lines(rows):
+        print(line)
     if args.json is not None:
         args.json.write_text(json.dumps(rows, indent=2))
         print(f"wrote {args.json}")
