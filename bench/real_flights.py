@@ -94,10 +94,9 @@ def vqf_row(log, window_us=None) -> dict:
     """VQF (Laidig and Seel 2023, defaults) over the log's IMU, 9D where the log has a
     magnetometer (a sample without a reading passes zeros, VQF's "none"), else 6D,
     compared as the companion's estimate is (logs/replay_real.attitude_metrics): the
-    outside yardstick the targets name. VQF
-    integrates each gyro sample over a fixed period; a log's periods vary (PX4's
-    sensor_combined: 3-6 ms), so each sample is scaled to the period it covers, which
-    keeps the rotation it describes."""
+    outside yardstick the targets name. VQF integrates each gyro sample over a fixed
+    period; a log's periods vary (PX4's sensor_combined: 3-6 ms), so each sample is
+    scaled to the period it covers, which keeps the rotation it describes."""
     import vqf
 
     imu = log.topic("sensors/imu")

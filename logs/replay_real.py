@@ -308,7 +308,7 @@ def attitude_metrics(log: FlightLog, t_us: np.ndarray, quat_wxyz: np.ndarray,
         "yaw_offset_deg": offset,
         "diverged": bool((~finite).any() or (tilt > DIVERGED_TILT_DEG).any()),
         "dead_reckoned_mps": dead_reckoned_mps(log, t_us, quat_wxyz, ref_t),
-        "reference_dead_reckoned_mps": dead_reckoned_mps(log, ref.time_us[keep], ref_q, ref_t),
+        "reference_dead_reckoned_mps": dead_reckoned_mps(log, ref_t, ref_q, ref_t),
     }  # fmt: skip
 
 

@@ -349,7 +349,7 @@ def run_mission(config: RunConfig, *, out: Callable[[str], None] = print) -> Run
         # Ctrl-C is KeyboardInterrupt even when the harness was started with SIGINT
         # ignored (a command run with & by a non-interactive shell, as a CI runner may:
         # the ignore is inherited, and Python then leaves it so); `up` handles it too
-        previous_int_run = signal.signal(signal.SIGINT, signal.default_int_handler)
+        previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     stack = Stack(config.stack)
     flights: list[VehicleFlight] = []
     try:
@@ -389,7 +389,7 @@ def run_mission(config: RunConfig, *, out: Callable[[str], None] = print) -> Run
                 flight.outcome.sim_behind_real_time_s = behind[-1] if behind else None
         finally:
             if main_thread:
-                signal.signal(signal.SIGINT, previous_int_run)
+                signal.signal(signal.SIGINT, previous_int)
                 signal.signal(signal.SIGTERM, previous_term)
     return RunResult(
         outcomes=[flight.outcome for flight in flights],

@@ -37,11 +37,11 @@ from companion.attitude.static_kf import StaticKfParams
 # benchmarks: written here once (companion.attitude re-exports it). "ins", the EKF with
 # the velocity in its state (ins.py): without GPS it is the EKF, bit for bit in its
 # attitude (BROAD 1.28 deg total against VQF's 1.29; the real PX4 flight, which has no
-# GPS fix, 1.72 deg tilt), and with GPS its tilt comes through the velocity, where the
-# EKF's gravity reference needed the GPS acceleration differenced: on the real qdr
-# paths (degraded RTK GPS, bench/real_flights.py) 1.00 deg after alignment against the
-# EKF's 6-11 (2026-12-17, with the in-motion alignment of companion.estimation and the
-# lever arm learnt);
+# GPS fix, 1.83 deg tilt, VQF 1.81), and with GPS its tilt comes through the velocity,
+# where the EKF's gravity reference needed the GPS acceleration differenced: on the real
+# qdr paths (degraded RTK GPS, bench/real_flights.py) 0.56 deg after alignment against
+# the EKF's 5.4-9.3 (2026-12-17 at 87f1104, on replay's heading-free tilt; 1.00 on the
+# older measure, which counted heading errors as tilt);
 # quad-sitl run's default survey 0.25/0.25/0.42 deg roll/pitch/yaw (2026-12-16;
 # docs/COMPANION.md has the table). The EKF was the default before
 # (survey 0.17/0.29/0.23 deg), cf1 before it (0.62/0.52/1.36). It was held back for a day
@@ -69,8 +69,9 @@ DEFAULT_ESTIMATOR = "ins"
 # 1.21 -> 1.18x VQF (fast translation), trial 10 (slow translation) 0.97 -> 1.00x;
 # simulated flights, tilt: seed survey 1.137 -> 1.114, seed aggressive 1.302 -> 1.263,
 # modern survey 0.324 -> 0.325, modern aggressive 0.259 -> 0.246; the PX4 flight and the
-# qdr paths unchanged (1.72, 1.00). Shorter still trades one kind of motion for another
-# (0.5 s: BROAD 1.249, but slow translation 1.04x), so it was left at 1 s.
+# qdr paths unchanged (1.72, 1.00 on replay's tilt of then). Shorter still trades one
+# kind of motion for another (0.5 s: BROAD 1.249, but slow translation 1.04x), so it was
+# left at 1 s.
 # Not calibrated (a start in motion): the residual switch-on bias of a gyro calibrated
 # once (in the factory or a stored calibration), (2.5 deg/s)^2, ArduPilot EKF2/EKF3's
 # InitialGyroBiasUncertainty, where the report's 6 deg/s (EkfParams' (0.1 rad/s)^2, as

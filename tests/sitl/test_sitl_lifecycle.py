@@ -64,7 +64,7 @@ def test_run_stops_everything_on_ctrl_c_and_still_writes_the_summary(spawn, tmp_
     summary_path = tmp_path / "summary.json"
     # the harness started with SIGINT ignored, as a command started with & by a
     # non-interactive shell is (a CI runner's): the ignore is inherited, and Ctrl-C must
-    # still stop it (it flew on to the end once, when the suite itself ran that way)
+    # still stop it (it flew on to the end in three runs of the suite started that way)
     proc = spawn([sys.executable, "-m", "sitl.cli", "run", "--mission",
                   str(short_mission(tmp_path)), "--imu-hz", TEST_IMU_HZ, "--out",
                   str(tmp_path / "run"), "--summary-json", str(summary_path)],
